@@ -1,0 +1,497 @@
+"""Case files: TOML in, a validated frozen :class:`Case` out.
+
+Every key is checked before any work starts: unknown keys, missing keys,
+wrong types and impossible values raise :class:`CaseError` with a message
+that names the key (``grid.nx``) and says what is allowed.  Units are SI.
+
+Overrides use dotted keys, ``grid.nx=100`` or ``bc.1.value=2.0`` (list items
+by index); the value is read as a TOML value, so ``solver.kind="static"``
+and ``solver.kind=static`` both work.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Iterable
+
+EDGES = ("left", "right", "bottom", "top")
+COMPONENTS = ("x", "y")
+
+
+class CaseError(ValueError):
+    """A case file or override is invalid; the message names the key."""
+
+
+# --------------------------------------------------------------------------- schema
+
+
+def _spec(default=dataclasses.MISSING, *, kind, check=None, allowed=None, doc=""):
+    """Field with validation metadata: ``kind`` is the accepted Python type(s)."""
+    meta = {"kind": kind, "check": check, "allowed": allowed, "doc": doc}
+    if default is dataclasses.MISSING:
+        return field(metadata=meta)
+    if isinstance(default, list):
+        return field(default_factory=lambda d=default: list(d), metadata=meta)
+    return field(default=default, metadata=meta)
+
+
+def _positive(v):
+    return v > 0, "must be > 0"
+
+
+def _non_negative(v):
+    return v >= 0, "must be >= 0"
+
+
+def _point(v):
+    ok = len(v) == 2 and all(isinstance(a, (int, float)) and math.isfinite(a) for a in v)
+    return ok, "must be a pair of finite numbers [x, y] (m)"
+
+
+NUM = (int, float)
+
+
+@dataclass(frozen=True)
+class PlateSpec:
+    lx: float = _spec(kind=NUM, check=_positive, doc="plate length along x (m)")
+    ly: float = _spec(kind=NUM, check=_positive, doc="plate length along y (m)")
+    thickness: float = _spec(1.0, kind=NUM, check=_positive, doc="thickness b (m); cancels out")
+
+
+@dataclass(frozen=True)
+class GridSpec:
+    nx: int = _spec(kind=int, check=lambda v: (v >= 2, "must be >= 2"), doc="real nodes along x")
+    ny: int = _spec(kind=int, check=lambda v: (v >= 2, "must be >= 2"), doc="real nodes along y")
+    horizon_factor: float | None = _spec(None, kind=NUM, check=lambda v: (v >= 1.0, "must be >= 1 (horizon at least one grid spacing)"), doc="delta / dx")
+    horizon: float | None = _spec(None, kind=NUM, check=_positive, doc="absolute horizon delta (m)")
+    virtual_layers: int = _spec(3, kind=int, check=lambda v: (v >= 1, "must be >= 1"))
+    partial_volume: bool = _spec(True, kind=bool, doc="weight bonds near delta by the volume fraction inside the horizon")
+
+
+@dataclass(frozen=True)
+class MaterialSpec:
+    model: str = _spec("isotropic", kind=str, allowed=("isotropic", "ice"))
+    E: float = _spec(9.584e9, kind=NUM, check=_positive, doc="Young's modulus (Pa); stiffness of 'isotropic', and the E of Eq 7 for both models")
+    density: float = _spec(917.0, kind=NUM, check=_positive, doc="mass density (kg/m^3)")
+    Gc: float = _spec(2.6182, kind=NUM, check=_positive, doc="critical energy release rate (J/m^2)")
+    critical_stretch: float | None = _spec(None, kind=NUM, check=_positive, doc="interior critical stretch; overrides Eq 7")
+    gbc: float = _spec(1.0, kind=NUM, check=_positive, doc="grain-boundary coefficient s0_GB / s0_GI (Eq 8)")
+    q11: float = _spec(12.624e9, kind=NUM, check=_positive, doc="ice: stiffness along the c-axis (Pa)")
+    q22: float = _spec(10.328e9, kind=NUM, check=_positive, doc="ice: stiffness across the c-axis (Pa)")
+    q12: float | None = _spec(None, kind=NUM, check=_positive, doc="ice: Q12 (Pa); default Q22/3")
+    calibrate: bool = _spec(True, kind=bool, doc="scale c1 so the lattice sum equals the continuum integral")
+
+
+@dataclass(frozen=True)
+class GrainsSpec:
+    count: int | None = _spec(None, kind=int, check=lambda v: (v >= 1, "must be >= 1"))
+    mean_size: float | None = _spec(None, kind=NUM, check=_positive, doc="sqrt(area per grain) (m)")
+    seed: int = _spec(0, kind=int)
+    relax: int = _spec(2, kind=int, check=_non_negative, doc="Lloyd relaxation iterations")
+    seeds: list | None = _spec(None, kind=list, doc="explicit seed points [[x, y], ...] (m)")
+    theta_deg: Any = _spec(None, kind=(int, float, list), doc="c-axis angle(s) in degrees: one for all grains or one per grain")
+    file: str | None = _spec(None, kind=str, doc="CSV with columns x,y,theta (m, m, rad), relative to the case file")
+    type2: str = _spec("snap", kind=str, allowed=("snap",), doc="how type-2 bonds are chosen")
+
+
+@dataclass(frozen=True)
+class SolverSpec:
+    kind: str = _spec(kind=str, allowed=("static", "dynamic"))
+    kinematics: str = _spec("nonlinear", kind=str, allowed=("linear", "nonlinear"))
+    dt: float | None = _spec(None, kind=NUM, check=_positive, doc="time step (s); dynamic")
+    steps: int | None = _spec(None, kind=int, check=lambda v: (v >= 1, "must be >= 1"))
+    breaking: bool | None = _spec(None, kind=bool, doc="bond breaking; default on for dynamic, off for static")
+    tolerance: float = _spec(1e-6, kind=NUM, check=_positive, doc="static: ||F_int + b|| / ||b||")
+    max_iterations: int = _spec(200000, kind=int, check=lambda v: (v >= 1, "must be >= 1"))
+    check_every: int = _spec(20, kind=int, check=lambda v: (v >= 1, "must be >= 1"))
+    history_every: int = _spec(10, kind=int, check=lambda v: (v >= 1, "must be >= 1"))
+    snapshot_every: int = _spec(0, kind=int, check=_non_negative, doc="0: no snapshots")
+
+
+@dataclass(frozen=True)
+class BCSpec:
+    type: str = _spec(kind=str, allowed=("fixed", "velocity", "traction", "pin"))
+    edge: str | None = _spec(None, kind=str, allowed=EDGES)
+    components: list = _spec(["x", "y"], kind=list, doc="fixed/pin: components held")
+    component: str | None = _spec(None, kind=str, allowed=COMPONENTS, doc="velocity/traction: component")
+    value: float | None = _spec(None, kind=NUM, doc="velocity (m/s) or traction (Pa), global axis sign")
+    at: list | None = _spec(None, kind=list, check=_point, doc="pin: point [x, y] (m); the nearest node is pinned")
+    no_fail: bool | None = _spec(None, kind=bool, doc="velocity layers are no-fail zones unless false")
+
+
+@dataclass(frozen=True)
+class PrecrackSpec:
+    start: list = _spec(kind=list, check=_point)
+    end: list = _spec(kind=list, check=_point)
+
+
+@dataclass(frozen=True)
+class RegionSpec:
+    xmin: float = _spec(kind=NUM)
+    xmax: float = _spec(kind=NUM)
+    ymin: float = _spec(kind=NUM)
+    ymax: float = _spec(kind=NUM)
+
+
+@dataclass(frozen=True)
+class OutputSpec:
+    figures: bool = _spec(True, kind=bool)
+    vtu: bool = _spec(True, kind=bool)
+
+
+@dataclass(frozen=True)
+class Case:
+    """A validated case.  ``source`` is the file it came from (or None)."""
+
+    name: str
+    plate: PlateSpec
+    grid: GridSpec
+    material: MaterialSpec
+    solver: SolverSpec
+    bc: tuple[BCSpec, ...] = ()
+    precrack: tuple[PrecrackSpec, ...] = ()
+    no_fail: tuple[RegionSpec, ...] = ()
+    grains: GrainsSpec | None = None
+    output: OutputSpec = OutputSpec()
+    description: str = ""
+    source: str | None = None
+
+    # ---- derived quantities (pure, cheap)
+    @property
+    def dx(self) -> float:
+        """Grid spacing (m)."""
+        return self.plate.lx / self.grid.nx
+
+    @property
+    def horizon(self) -> float:
+        """Horizon delta (m)."""
+        if self.grid.horizon is not None:
+            return float(self.grid.horizon)
+        return float(self.grid.horizon_factor or 3.015) * self.dx
+
+    @property
+    def breaking(self) -> bool:
+        if self.solver.breaking is not None:
+            return self.solver.breaking
+        return self.solver.kind == "dynamic"
+
+    def to_dict(self) -> dict:
+        """Plain dict of the resolved case (no None values), TOML-serialisable."""
+        return _strip_none(_asdict(self))
+
+    def to_toml(self) -> str:
+        return dump_toml(self.to_dict())
+
+
+TABLES = {
+    "plate": PlateSpec,
+    "grid": GridSpec,
+    "material": MaterialSpec,
+    "solver": SolverSpec,
+    "grains": GrainsSpec,
+    "output": OutputSpec,
+}
+ARRAYS = {"bc": BCSpec, "precrack": PrecrackSpec, "no_fail": RegionSpec}
+TOP_SCALARS = {"name", "description"}
+
+
+# --------------------------------------------------------------------------- parsing
+
+
+def _type_name(kind) -> str:
+    kinds = kind if isinstance(kind, tuple) else (kind,)
+    names = {int: "integer", float: "number", str: "string", bool: "true/false", list: "array"}
+    return " or ".join(dict.fromkeys(names.get(k, k.__name__) for k in kinds))
+
+
+def _build(cls, data: Any, where: str):
+    if not isinstance(data, dict):
+        raise CaseError(f"{where}: expected a table, got {type(data).__name__}")
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    unknown = sorted(set(data) - set(fields))
+    if unknown:
+        raise CaseError(
+            f"{where}.{unknown[0]}: unknown key; allowed keys in [{where.split('.')[0]}] are "
+            + ", ".join(sorted(fields))
+        )
+    values = {}
+    for name, f in fields.items():
+        key = f"{where}.{name}"
+        if name not in data:
+            if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
+                raise CaseError(f"{key}: missing required key ({f.metadata.get('doc') or _type_name(f.metadata['kind'])})")
+            continue
+        v = data[name]
+        kind = f.metadata["kind"]
+        kinds = kind if isinstance(kind, tuple) else (kind,)
+        is_bool = isinstance(v, bool)
+        if (is_bool and bool not in kinds) or (not is_bool and not isinstance(v, kinds)) or (bool in kinds and not is_bool and kinds == (bool,)):
+            raise CaseError(f"{key}: expected {_type_name(kind)}, got {v!r}")
+        if isinstance(v, float) and not math.isfinite(v):
+            raise CaseError(f"{key}: must be finite, got {v!r}")
+        if f.metadata["allowed"] is not None and v not in f.metadata["allowed"]:
+            allowed = ", ".join(repr(a) for a in f.metadata["allowed"])
+            raise CaseError(f"{key}: {v!r} is not allowed; choose one of {allowed}")
+        if f.metadata["check"] is not None:
+            ok, why = f.metadata["check"](v)
+            if not ok:
+                raise CaseError(f"{key}: {why}, got {v!r}")
+        if kinds == NUM and not is_bool:
+            v = float(v)
+        values[name] = v
+    return cls(**values)
+
+
+def case_from_dict(data: dict, source: str | None = None) -> Case:
+    """Validate a raw dict (as read from TOML) into a :class:`Case`."""
+    if not isinstance(data, dict):
+        raise CaseError("case: expected a table at the top level")
+    unknown = sorted(set(data) - set(TABLES) - set(ARRAYS) - TOP_SCALARS)
+    if unknown:
+        allowed = ", ".join(sorted(set(TABLES) | set(ARRAYS) | TOP_SCALARS))
+        raise CaseError(f"{unknown[0]}: unknown top-level key; allowed are {allowed}")
+    for required in ("plate", "grid", "solver"):
+        if required not in data:
+            raise CaseError(f"{required}: missing required table [{required}]")
+    parts: dict[str, Any] = {}
+    for name, cls in TABLES.items():
+        if name in data:
+            parts[name] = _build(cls, data[name], name)
+    parts.setdefault("material", MaterialSpec())
+    for name, cls in ARRAYS.items():
+        items = data.get(name, [])
+        if not isinstance(items, list):
+            raise CaseError(f"{name}: expected an array of tables ([[{name}]]), got {type(items).__name__}")
+        parts[name] = tuple(_build(cls, item, f"{name}.{i}") for i, item in enumerate(items))
+    for key in TOP_SCALARS:
+        if key in data and not isinstance(data[key], str):
+            raise CaseError(f"{key}: expected a string, got {data[key]!r}")
+    name = data.get("name") or (Path(source).stem if source else "case")
+    case = Case(name=name, description=data.get("description", ""), source=source, **parts)
+    _check_consistency(case)
+    return case
+
+
+def _check_consistency(case: Case) -> None:
+    """Cross-key rules that a single field cannot check."""
+    g, p, s, m = case.grid, case.plate, case.solver, case.material
+    dy = p.ly / g.ny
+    if abs(dy - case.dx) > 1e-6 * case.dx:
+        raise CaseError(
+            f"grid.ny: the grid must be square (plate.lx/grid.nx = {case.dx:.6g} m but "
+            f"plate.ly/grid.ny = {dy:.6g} m); choose grid.ny = {p.ly / case.dx:.6g}"
+        )
+    if g.horizon is not None and g.horizon_factor is not None:
+        raise CaseError("grid.horizon: give either grid.horizon (m) or grid.horizon_factor, not both")
+    if case.horizon < case.dx * (1 - 1e-9):
+        raise CaseError(f"grid.horizon: horizon {case.horizon:.4g} m is smaller than the grid spacing {case.dx:.4g} m")
+    if case.horizon > 8.0 * case.dx:
+        raise CaseError(f"grid.horizon: horizon {case.horizon / case.dx:.3g} dx is larger than allowed (at most 8 dx)")
+    if s.kind == "dynamic":
+        for key in ("dt", "steps"):
+            if getattr(s, key) is None:
+                raise CaseError(f"solver.{key}: required for solver.kind = 'dynamic'")
+    if s.kind == "static" and not any(bc.type == "traction" for bc in case.bc):
+        raise CaseError("bc: solver.kind = 'static' needs a load: add a [[bc]] with type = 'traction'")
+    if m.model == "ice":
+        if case.grains is None:
+            raise CaseError("grains: material.model = 'ice' needs a [grains] table")
+        q12 = m.q12 if m.q12 is not None else m.q22 / 3.0
+        if m.q11 < m.q22:
+            raise CaseError("material.q11: must be >= material.q22 (Q11 is the stiffness along the c-axis)")
+        if m.q12 is not None and not math.isclose(q12, m.q22 / 3.0, rel_tol=1e-9):
+            raise CaseError(
+                "material.q12: the two-family bond model represents only Q12 = Q66 = Q22/3; "
+                f"omit it or set {m.q22 / 3.0:.6g}"
+            )
+        _check_grains(case.grains)
+    elif case.grains is not None:
+        raise CaseError("grains: a [grains] table needs material.model = 'ice'")
+    for i, bc in enumerate(case.bc):
+        _check_bc(bc, f"bc.{i}")
+    edges = [(bc.edge, c) for bc in case.bc if bc.type in ("fixed", "velocity") for c in (bc.components if bc.type == "fixed" else [bc.component])]
+    if len(edges) != len(set(edges)):
+        raise CaseError("bc: two boundary conditions prescribe the same component on the same edge")
+    for i, pc in enumerate(case.precrack):
+        if pc.start == pc.end:
+            raise CaseError(f"precrack.{i}.end: a pre-crack needs two distinct points")
+    for i, r in enumerate(case.no_fail):
+        if not (r.xmin < r.xmax and r.ymin < r.ymax):
+            raise CaseError(f"no_fail.{i}: need xmin < xmax and ymin < ymax")
+
+
+def _check_bc(bc: BCSpec, where: str) -> None:
+    needs_edge = bc.type in ("fixed", "velocity", "traction")
+    if needs_edge and bc.edge is None:
+        raise CaseError(f"{where}.edge: required for type = '{bc.type}'; one of {', '.join(EDGES)}")
+    if bc.type in ("velocity", "traction"):
+        if bc.component is None:
+            raise CaseError(f"{where}.component: required for type = '{bc.type}'; 'x' or 'y'")
+        if bc.value is None:
+            unit = "m/s" if bc.type == "velocity" else "Pa"
+            raise CaseError(f"{where}.value: required for type = '{bc.type}' ({unit})")
+    if bc.type in ("fixed", "pin"):
+        if not bc.components or any(c not in COMPONENTS for c in bc.components):
+            raise CaseError(f"{where}.components: must be a non-empty list of 'x' and/or 'y', got {bc.components!r}")
+    if bc.type == "pin" and bc.at is None:
+        raise CaseError(f"{where}.at: required for type = 'pin' (point [x, y] in m)")
+
+
+def _check_grains(g: GrainsSpec) -> None:
+    sources = [k for k in ("count", "mean_size", "seeds", "file") if getattr(g, k) is not None]
+    if len(sources) != 1:
+        raise CaseError(
+            "grains: give exactly one of grains.count, grains.mean_size, grains.seeds or grains.file"
+            + (f" (got {', '.join(sources)})" if sources else "")
+        )
+    if g.seeds is not None:
+        for i, s in enumerate(g.seeds):
+            if not isinstance(s, list) or not _point(s)[0]:
+                raise CaseError(f"grains.seeds.{i}: must be a pair of finite numbers [x, y] (m)")
+    if isinstance(g.theta_deg, list):
+        if not all(isinstance(t, NUM) and not isinstance(t, bool) for t in g.theta_deg):
+            raise CaseError("grains.theta_deg: must be a number or a list of numbers (degrees)")
+        n = len(g.seeds) if g.seeds is not None else g.count
+        if n is not None and len(g.theta_deg) != n:
+            raise CaseError(f"grains.theta_deg: {len(g.theta_deg)} angles given for {n} grains")
+    if g.seeds is not None and g.theta_deg is None:
+        pass  # random orientations for the given seeds
+
+
+# --------------------------------------------------------------------------- files and overrides
+
+
+def parse_override(text: str) -> tuple[list[str], Any]:
+    """``"grid.nx=100"`` -> (["grid", "nx"], 100).  Values are read as TOML."""
+    if "=" not in text:
+        raise CaseError(f"--set {text!r}: expected KEY=VALUE, e.g. grid.nx=100")
+    key, raw = text.split("=", 1)
+    path = [p for p in key.strip().split(".") if p]
+    if not path:
+        raise CaseError(f"--set {text!r}: empty key")
+    raw = raw.strip()
+    try:
+        value = tomllib.loads(f"v = {raw}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = raw  # bare word: a string
+    return path, value
+
+
+def apply_overrides(data: dict, overrides: Iterable[str]) -> dict:
+    """Return a copy of ``data`` with each ``KEY=VALUE`` override applied."""
+    import copy
+
+    data = copy.deepcopy(data)
+    for text in overrides:
+        path, value = parse_override(text)
+        node: Any = data
+        for i, part in enumerate(path[:-1]):
+            where = ".".join(path[: i + 1])
+            if isinstance(node, list):
+                node = _list_item(node, part, where)
+            else:
+                if part not in node:
+                    if part in ARRAYS:
+                        raise CaseError(f"--set {text}: {where} has no entries to override")
+                    node[part] = {}
+                node = node[part]
+        last = path[-1]
+        if isinstance(node, list):
+            idx = _index(last, ".".join(path))
+            if idx >= len(node):
+                raise CaseError(f"--set {text}: index {idx} out of range")
+            node[idx] = value
+        elif isinstance(node, dict):
+            node[last] = value
+        else:
+            raise CaseError(f"--set {text}: {'.'.join(path[:-1])} is not a table")
+    return data
+
+
+def _index(part: str, where: str) -> int:
+    try:
+        return int(part)
+    except ValueError:
+        raise CaseError(f"{where}: list entries are addressed by index, e.g. bc.0.value") from None
+
+
+def _list_item(node: list, part: str, where: str):
+    idx = _index(part, where)
+    if idx >= len(node):
+        raise CaseError(f"{where}: index {idx} out of range ({len(node)} entries)")
+    return node[idx]
+
+
+def read_case_dict(path: str | Path) -> dict:
+    path = Path(path)
+    if not path.is_file():
+        raise CaseError(f"{path}: case file not found")
+    try:
+        return tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise CaseError(f"{path}: not valid TOML: {exc}") from None
+
+
+def load_case(path: str | Path, overrides: Iterable[str] = ()) -> Case:
+    """Read, override and validate a case file.  Raises :class:`CaseError`."""
+    data = apply_overrides(read_case_dict(path), overrides)
+    case = case_from_dict(data, source=str(path))
+    if case.grains is not None and case.grains.file is not None:
+        grains_file = Path(case.grains.file)
+        if not grains_file.is_absolute():
+            grains_file = Path(path).parent / grains_file
+        if not grains_file.is_file():
+            raise CaseError(f"grains.file: {grains_file} not found")
+        case = dataclasses.replace(case, grains=dataclasses.replace(case.grains, file=str(grains_file)))
+    return case
+
+
+# --------------------------------------------------------------------------- TOML out
+
+
+def _asdict(obj):
+    if dataclasses.is_dataclass(obj):
+        return {f.name: _asdict(getattr(obj, f.name)) for f in dataclasses.fields(obj) if f.name != "source"}
+    if isinstance(obj, (list, tuple)):
+        return [_asdict(v) for v in obj]
+    return obj
+
+
+def _strip_none(obj):
+    if isinstance(obj, dict):
+        return {k: _strip_none(v) for k, v in obj.items() if v is not None and v != [] and v != ()}
+    if isinstance(obj, list):
+        return [_strip_none(v) for v in obj]
+    return obj
+
+
+def _toml_value(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        return repr(v)
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, list):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    raise TypeError(f"cannot write {type(v).__name__} to TOML")
+
+
+def dump_toml(data: dict) -> str:
+    """Minimal TOML writer for case dicts (scalars, tables, arrays of tables)."""
+    lines = [f"{k} = {_toml_value(v)}" for k, v in data.items() if not isinstance(v, (dict, list)) or (isinstance(v, list) and not (v and isinstance(v[0], dict)))]
+    for k, v in data.items():
+        if isinstance(v, dict):
+            lines.append(f"\n[{k}]")
+            lines += [f"{kk} = {_toml_value(vv)}" for kk, vv in v.items()]
+        elif isinstance(v, list) and v and isinstance(v[0], dict):
+            for item in v:
+                lines.append(f"\n[[{k}]]")
+                lines += [f"{kk} = {_toml_value(vv)}" for kk, vv in item.items()]
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,188 @@
+"""Command line: ``icepd run | info | plot | validate | sweep | bench``.
+
+Thin: parses arguments, calls the library, prints.  Invalid input exits with
+status 2 before any work starts and without creating a run directory.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+EXIT_BAD_INPUT = 2
+
+
+def _case_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("case", help="case file (TOML)")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a case value, e.g. --set grid.nx=100 (repeatable)")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="icepd", description="Peridynamic fracture of polycrystalline ice.")
+    parser.add_argument("--version", action="version", version=f"icepd {_version()}")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("run", help="run a case and write a run directory")
+    _case_args(p)
+    p.add_argument("--out", help="run directory (default runs/CASE_NAME)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--no-figures", action="store_true", help="skip PNG figures")
+
+    p = sub.add_parser("info", help="size of a case without running it")
+    _case_args(p)
+    p.add_argument("--json", action="store_true", help="print JSON")
+    p.add_argument("--plot", metavar="PNG", help="draw the set-up (plate, layers, loads, notches, grains)")
+
+    p = sub.add_parser("plot", help="redraw the figures of a run directory")
+    p.add_argument("run_dir")
+
+    p = sub.add_parser("validate", help="peridynamics (ADR) against FEM on the same case")
+    _case_args(p)
+    p.add_argument("--out", help="output directory (default runs/CASE_NAME-validation)")
+    p.add_argument("--quiet", action="store_true")
+
+    p = sub.add_parser("sweep", help="run a parameter sweep on Dask")
+    p.add_argument("sweep", help="sweep file (TOML)")
+    p.add_argument("--out", help="sweep directory (default from the sweep file)")
+    p.add_argument("--scheduler", help="address of an existing Dask scheduler")
+    p.add_argument("--workers", type=int, help="local cluster: number of worker processes")
+    p.add_argument("--quiet", action="store_true")
+
+    p = sub.add_parser("bench", help="measure bond updates per second")
+    p.add_argument("--quick", action="store_true", help="small sizes, few steps")
+    p.add_argument("--json", action="store_true")
+    p.add_argument("--sizes", type=int, nargs="+", help="grid sizes N (default 100 200 400)")
+    return parser
+
+
+def _version() -> str:
+    from . import __version__
+
+    return __version__
+
+
+def _load(args):
+    from .case import load_case
+
+    return load_case(args.case, args.overrides)
+
+
+def _announce_compile(quiet: bool) -> None:
+    from .kernels.cache import kernels_cached
+
+    if not quiet and not kernels_cached():
+        print("compiling numba kernels (first run only; cached afterwards) ...", file=sys.stderr, flush=True)
+
+
+def cmd_run(args) -> int:
+    from .model import build_model
+    from .runner import run
+    from .solvers.explicit import check_time_step
+
+    case = _load(args)
+    model = build_model(case)
+    if case.solver.kind == "dynamic":
+        check_time_step(model, case.solver.dt)
+    out = Path(args.out) if args.out else Path("runs") / case.name
+    _announce_compile(args.quiet)
+    result = run(case, out, quiet=args.quiet, model=model, figures=not args.no_figures)
+    s = result.summary
+    print(f"{case.name}: {s['kind']} run, {s['nodes']} nodes, {s['bonds']} bonds")
+    if s["kind"] == "static":
+        state = "converged" if s["converged"] else "NOT converged"
+        print(f"  ADR {state} in {s['iterations']} iterations, residual {s['residual']:.2e}")
+    else:
+        print(f"  {s['steps']} steps of {s['dt']:.3g} s, {s['broken_bonds']} bonds broken, "
+              f"energy balance error {s['energy_balance_error']:.2e}")
+        for key in ("intergranular_fraction", "damaged_area_fraction", "max_crack_speed"):
+            if key in s and s[key] is not None:
+                print(f"  {key.replace('_', ' ')}: {s[key]:.4g}")
+    print(f"  {s['bond_updates_per_second'] / 1e6:.0f} million bond updates per second, {s['wall_seconds']:.1f} s wall")
+    print(f"  results: {out}/ (result.h5, fields.vtu, summary.json)")
+    if case.output.figures and not args.no_figures:
+        pngs = ", ".join(sorted(p.name for p in out.glob("*.png")))
+        print(f"  pictures: {out}/ ({pngs})")
+    return 0
+
+
+def cmd_info(args) -> int:
+    from .model import build_model
+    from .runner import info
+
+    case = _load(args)
+    model = build_model(case)
+    data = info(case, model)
+    if args.plot:
+        from .plot import plot_setup
+
+        data["plot"] = str(plot_setup(model, Path(args.plot)))
+    if args.json:
+        print(json.dumps(data, indent=2))
+    else:
+        for key, value in data.items():
+            print(f"{key:>26}: {value:.6g}" if isinstance(value, float) else f"{key:>26}: {value}")
+    return 0
+
+
+def cmd_plot(args) -> int:
+    from .plot import plot_run_dir
+
+    run_dir = Path(args.run_dir)
+    if not (run_dir / "result.h5").is_file():
+        print(f"error: {run_dir} is not a run directory (no result.h5)", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    for path in plot_run_dir(run_dir):
+        print(path)
+    return 0
+
+
+def cmd_validate(args) -> int:
+    from .validate import validate
+
+    case = _load(args)
+    out = Path(args.out) if args.out else Path("runs") / f"{case.name}-validation"
+    _announce_compile(args.quiet)
+    report = validate(case, out, quiet=args.quiet)
+    for comp in ("u_x", "u_y"):
+        r = report[comp]
+        print(f"{comp}: rel. L2 error {r['rel_l2'] * 100:.2f}%, max abs error {r['max_abs_error']:.3g} m "
+              f"(max |FEM| {r['max_abs_fem']:.3g} m)")
+    print(f"  results: {out}/ (validation.json, maps and profiles)")
+    return 0
+
+
+def cmd_sweep(args) -> int:
+    from .sweep import load_sweep, run_sweep
+
+    spec = load_sweep(args.sweep)
+    table = run_sweep(spec, out=args.out, scheduler=args.scheduler, workers=args.workers, quiet=args.quiet)
+    print(f"sweep: {table['done']} done, {table['failed']} failed, table {table['csv']}")
+    return 0 if table["failed"] == 0 else 1
+
+
+def cmd_bench(args) -> int:
+    from .bench import main as bench_main
+
+    return bench_main(quick=args.quick, as_json=args.json, sizes=args.sizes)
+
+
+COMMANDS = {"run": cmd_run, "info": cmd_info, "plot": cmd_plot, "validate": cmd_validate,
+            "sweep": cmd_sweep, "bench": cmd_bench}
+
+
+def main(argv=None) -> int:
+    from .case import CaseError
+
+    args = build_parser().parse_args(argv)
+    try:
+        return COMMANDS[args.command](args)
+    except CaseError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+
+
+if __name__ == "__main__":
+    sys.exit(main())

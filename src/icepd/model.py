@@ -1,0 +1,126 @@
+"""Assemble a :class:`Model` from a :class:`~icepd.case.Case`.
+
+lattice -> grains -> bond constants -> boundary conditions, pre-cracks and
+no-fail zones.  Nothing here integrates in time.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import bonds as bondlib
+from . import material
+from .bc import Loads, build_loads, required_layers
+from .case import Case, CaseError
+from .grains import Polycrystal, load_grains_csv, make_polycrystal, polycrystal_from_arrays
+from .lattice import Lattice, make_lattice
+
+
+@dataclass
+class Model:
+    """A discretised plate ready for a solver.
+
+    Attributes:
+        case: the validated case
+        lattice: grid and stencil
+        bonds: bond classes and state
+        loads: boundary conditions
+        density: mass density (kg/m^3)
+        polycrystal: grains, or None for an isotropic plate
+        grain: (NY, NX) int32 grain id per node (-1 without grains)
+        grain_direction: (G,) index of each grain's snapped lattice direction
+        constants: scalar bond constants for reports (c1, s0 ...)
+    """
+
+    case: Case
+    lattice: Lattice
+    bonds: bondlib.BondSet
+    loads: Loads
+    density: float
+    polycrystal: Polycrystal | None
+    grain: np.ndarray
+    grain_direction: np.ndarray | None
+    constants: dict
+
+    @property
+    def nodes(self) -> int:
+        """Number of nodes, real and virtual."""
+        return int(np.count_nonzero(self.lattice.exists))
+
+    @property
+    def grain_theta_snapped(self) -> np.ndarray | None:
+        """(G,) snapped c-axis angle of each grain (rad)."""
+        if self.grain_direction is None:
+            return None
+        return bondlib.lattice_directions(self.lattice)[self.grain_direction]
+
+    def stable_time_step(self) -> float:
+        return bondlib.stable_time_step(self.lattice, self.bonds, self.density)
+
+    def memory_bytes(self) -> int:
+        """Model and solver state: bond codes plus about ten (2, NY, NX) float64 node arrays."""
+        ny, nx = self.lattice.shape
+        return self.bonds.nbytes() + 10 * 2 * ny * nx * 8
+
+
+def polycrystal_for(case: Case) -> Polycrystal:
+    """The case's polycrystal: generated, given as seeds, or read from a CSV."""
+    g, p = case.grains, case.plate
+    theta = None
+    if g.theta_deg is not None:
+        theta = np.deg2rad(np.asarray(g.theta_deg, dtype=float))
+    try:
+        if g.file is not None:
+            poly = load_grains_csv(g.file)
+            if theta is not None:
+                poly = polycrystal_from_arrays(poly.seeds, theta)
+            return poly
+        if g.seeds is not None:
+            if theta is None:
+                theta = np.random.default_rng(g.seed).uniform(0.0, math.pi, len(g.seeds))
+            return polycrystal_from_arrays(np.asarray(g.seeds, dtype=float), theta)
+        return make_polycrystal(p.lx, p.ly, count=g.count, mean_size=g.mean_size, seed=g.seed, theta=theta, relax=g.relax)
+    except ValueError as exc:
+        raise CaseError(f"grains: {exc}") from None
+
+
+def interior_critical_stretch(case: Case) -> float:
+    m = case.material
+    if m.critical_stretch is not None:
+        return float(m.critical_stretch)
+    return material.critical_stretch(m.Gc, m.E, case.horizon)
+
+
+def build_model(case: Case) -> Model:
+    """Discretise ``case``: grid, grains, bonds, loads."""
+    p, g, m = case.plate, case.grid, case.material
+    lattice = make_lattice(p.lx, p.ly, g.nx, g.ny, case.horizon, p.thickness, required_layers(case), g.partial_volume)
+    kappa = bondlib.calibration_factor(lattice) if m.calibrate else 1.0
+    if m.model == "isotropic":
+        q11, q22, q12, _ = material.isotropic_q(m.E)
+    else:
+        q11, q22, q12 = m.q11, m.q22, (m.q12 if m.q12 is not None else m.q22 / 3.0)
+    c1 = kappa * material.c1_constant(q12, case.horizon, p.thickness)
+    s0 = interior_critical_stretch(case)
+    s0_gb = material.grain_boundary_critical_stretch(s0, m.gbc)
+    constants = {"c1": c1, "calibration": kappa, "s0_interior": s0, "s0_grain_boundary": s0_gb,
+                 "q11": q11, "q22": q22, "q12": q12}
+    polycrystal, grain, grain_direction = None, np.full(lattice.shape, -1, dtype=np.int32), None
+    law = bondlib.BondLaw(c1=c1, s0_interior=s0, s0_grain_boundary=s0_gb)
+    if m.model == "ice":
+        polycrystal = polycrystal_for(case)
+        x, y = lattice.coordinates
+        grain = polycrystal.grain_of(np.column_stack([x.ravel(), y.ravel()])).reshape(lattice.shape).astype(np.int32)
+        grain_direction = bondlib.snap_angles(polycrystal.theta, bondlib.lattice_directions(lattice))
+        c2 = bondlib.type2_constants(lattice, q11, q22)
+        constants["c2_by_direction"] = c2.tolist()
+        law = bondlib.BondLaw(c1=c1, s0_interior=s0, s0_grain_boundary=s0_gb, c2_by_direction=c2,
+                              grain=grain, grain_direction=grain_direction)
+    loads = build_loads(case, lattice)
+    segments = [(tuple(pc.start), tuple(pc.end)) for pc in case.precrack]
+    bonds = bondlib.build_bonds(lattice, law, segments, loads.no_fail)
+    return Model(case=case, lattice=lattice, bonds=bonds, loads=loads, density=m.density,
+                 polycrystal=polycrystal, grain=grain, grain_direction=grain_direction, constants=constants)

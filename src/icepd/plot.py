@@ -1,0 +1,186 @@
+"""Figures: displacement maps, damage with grain boundaries, histories, set-up.
+
+matplotlib is imported lazily (Agg backend) so the core never needs a display.
+All plotting works from plain arrays, so ``icepd plot RUN_DIR`` can redraw a
+run from its ``result.h5`` alone.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def grid_image(values: np.ndarray, grid_index: np.ndarray) -> np.ndarray:
+    """(N,) node values -> (NY, NX) image, NaN where there is no node."""
+    ny, nx = grid_index.max(axis=0) + 1
+    img = np.full((ny, nx), np.nan)
+    img[grid_index[:, 0], grid_index[:, 1]] = values
+    return img
+
+
+def _extent(x: np.ndarray, grid_index: np.ndarray, scale: float = 1e3):
+    dx = _spacing(x)
+    return [(x[:, 0].min() - dx / 2) * scale, (x[:, 0].max() + dx / 2) * scale,
+            (x[:, 1].min() - dx / 2) * scale, (x[:, 1].max() + dx / 2) * scale]
+
+
+def _spacing(x: np.ndarray) -> float:
+    xs = np.unique(x[:, 0])
+    return float(np.min(np.diff(xs))) if len(xs) > 1 else 1.0
+
+
+def draw_field(ax, x, grid_index, values, title, cmap="viridis", vmin=None, vmax=None, label=""):
+    img = ax.imshow(grid_image(values, grid_index), origin="lower", extent=_extent(x, grid_index),
+                    cmap=cmap, vmin=vmin, vmax=vmax, interpolation="nearest")
+    ax.set_title(title)
+    ax.set_xlabel("x (mm)")
+    ax.set_ylabel("y (mm)")
+    ax.set_aspect("equal")
+    ax.figure.colorbar(img, ax=ax, label=label, shrink=0.85)
+    return img
+
+
+def draw_segments(ax, segments, color="white", lw=0.6):
+    from matplotlib.collections import LineCollection
+
+    if segments is not None and len(segments):
+        ax.add_collection(LineCollection(np.asarray(segments) * 1e3, colors=color, linewidths=lw))
+
+
+def load_run(run_dir: Path) -> dict:
+    """Arrays of a run directory's ``result.h5`` as a dict (plus ``summary``)."""
+    import h5py
+
+    with h5py.File(Path(run_dir) / "result.h5", "r") as f:
+        data = {k: f[k][()] for k in f if isinstance(f[k], h5py.Dataset)}
+        data["history"] = {k: f["history"][k][()] for k in f["history"]}
+        data["summary"] = json.loads(f.attrs["summary"])
+        data["case_toml"] = f.attrs["case"]
+    return data
+
+
+def boundary_segments_from(data: dict, lx: float, ly: float):
+    if "grain_seeds" not in data:
+        return None
+    from .grains import polycrystal_from_arrays
+
+    return polycrystal_from_arrays(data["grain_seeds"], data["grain_theta"]).boundary_segments(lx, ly)
+
+
+def plot_arrays(data: dict, out: Path, lx: float, ly: float, title: str = "") -> list[Path]:
+    """Write displacement, damage and history figures from run arrays; return the paths."""
+    plt = _plt()
+    out = Path(out)
+    x, gi = data["x"], data["grid_index"]
+    paths = []
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.5), constrained_layout=True)
+    for ax, comp, name in zip(axes, (0, 1), ("u_x", "u_y")):
+        draw_field(ax, x, gi, data["u"][:, comp] * 1e6, f"{name} (µm)", cmap="RdBu_r", label="µm")
+    fig.suptitle(title)
+    paths.append(out / "displacement.png")
+    fig.savefig(paths[-1], dpi=130)
+    plt.close(fig)
+
+    fig, ax = plt.subplots(figsize=(6, 5.2), constrained_layout=True)
+    draw_field(ax, x, gi, data["damage"], "damage φ", cmap="inferno", vmin=0.0, vmax=1.0)
+    draw_segments(ax, boundary_segments_from(data, lx, ly), color="cyan", lw=0.5)
+    ax.set_title(f"damage φ {title}")
+    paths.append(out / "damage.png")
+    fig.savefig(paths[-1], dpi=150)
+    plt.close(fig)
+
+    hist = data["history"]
+    if "time" in hist:
+        fig, ax = plt.subplots(figsize=(6.5, 4), constrained_layout=True)
+        t = hist["time"] * 1e6
+        for key in ("kinetic_energy", "elastic_energy", "dissipated_energy", "external_work"):
+            if key in hist:
+                ax.plot(t, hist[key], label=key.replace("_", " "))
+        ax.set_xlabel("time (µs)")
+        ax.set_ylabel("energy (J)")
+        ax.legend()
+        ax.set_title("energy history")
+        paths.append(out / "history.png")
+        fig.savefig(paths[-1], dpi=130)
+        plt.close(fig)
+    elif "residual" in hist and len(hist["residual"]):
+        fig, ax = plt.subplots(figsize=(6.5, 4), constrained_layout=True)
+        ax.semilogy(hist["iteration"], hist["residual"])
+        ax.set_xlabel("ADR iteration")
+        ax.set_ylabel("||F_int + b|| / ||b||")
+        ax.set_title("static convergence")
+        paths.append(out / "convergence.png")
+        fig.savefig(paths[-1], dpi=130)
+        plt.close(fig)
+    return paths
+
+
+def plot_result(result, out: Path) -> list[Path]:
+    """Figures of a :class:`~icepd.result.Result` into ``out``."""
+    data = {"x": result.x, "grid_index": result.grid_index, "u": result.u, "damage": result.damage,
+            "history": result.history}
+    if result.model.polycrystal is not None:
+        data["grain_seeds"] = result.model.polycrystal.seeds
+        data["grain_theta"] = result.model.polycrystal.theta
+    p = result.case.plate
+    return plot_arrays(data, out, p.lx, p.ly, title=result.case.name)
+
+
+def plot_run_dir(run_dir: Path) -> list[Path]:
+    """Redraw the figures of a run directory from its ``result.h5``."""
+    import tomllib
+
+    data = load_run(run_dir)
+    case = tomllib.loads(data["case_toml"])
+    return plot_arrays(data, Path(run_dir), case["plate"]["lx"], case["plate"]["ly"], title=case.get("name", ""))
+
+
+def plot_setup(model, path: Path) -> Path:
+    """The set-up as in the paper's Figs 3 and 12: plate, virtual layers,
+    loaded and fixed regions, notches and grains."""
+    from matplotlib.colors import ListedColormap
+    from matplotlib.patches import Patch
+
+    plt = _plt()
+    lat, loads = model.lattice, model.loads
+    codes = np.full(lat.shape, np.nan)
+    codes[lat.real] = 0
+    codes[loads.held.any(axis=0) & lat.exists] = 1
+    codes[loads.driven.any(axis=0)] = 2
+    codes[(loads.body_force != 0).any(axis=0)] = 3
+    codes[loads.no_fail & lat.real] = 4
+    colors = ["#dfe9f3", "#555555", "#d62728", "#1f77b4", "#ff9f1c"]
+    labels = ["plate", "fixed", "prescribed velocity", "traction (body force)", "no-fail zone"]
+    x, y = lat.coordinates
+    dx = lat.dx
+    extent = [(x.min() - dx / 2) * 1e3, (x.max() + dx / 2) * 1e3, (y.min() - dx / 2) * 1e3, (y.max() + dx / 2) * 1e3]
+    fig, ax = plt.subplots(figsize=(6.5, 6), constrained_layout=True)
+    ax.imshow(codes, origin="lower", extent=extent, cmap=ListedColormap(colors), vmin=-0.5, vmax=4.5, interpolation="nearest")
+    if model.polycrystal is not None:
+        draw_segments(ax, model.polycrystal.boundary_segments(model.case.plate.lx, model.case.plate.ly), color="k", lw=0.5)
+    for pc in model.case.precrack:
+        ax.plot([pc.start[0] * 1e3, pc.end[0] * 1e3], [pc.start[1] * 1e3, pc.end[1] * 1e3], color="m", lw=2.5)
+    handles = [Patch(color=c, label=lab) for c, lab in zip(colors, labels)]
+    if model.case.precrack:
+        handles.append(Patch(color="m", label="pre-crack"))
+    ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.08), ncol=3, fontsize=8)
+    ax.set_xlabel("x (mm)")
+    ax.set_ylabel("y (mm)")
+    ax.set_title(f"{model.case.name}: {lat.nx}×{lat.ny} nodes, δ = {lat.stencil.horizon * 1e3:.4g} mm")
+    ax.set_aspect("equal")
+    path = Path(path)
+    fig.savefig(path, dpi=150)
+    plt.close(fig)
+    return path

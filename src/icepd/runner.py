@@ -1,0 +1,98 @@
+"""Run a case end to end: model, solver, result, outputs."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+from .bonds import damage
+from .case import Case
+from .model import Model, build_model
+from .result import Result, node_arrays
+from .solvers import solve_dynamic, solve_static
+from .solvers.explicit import check_time_step
+
+
+def info(case: Case, model: Model | None = None) -> dict:
+    """Size of a case without running it: nodes, bonds, stable dt (s), memory (bytes)."""
+    model = model or build_model(case)
+    ny, nx = model.lattice.shape
+    out = {
+        "name": case.name,
+        "kind": case.solver.kind,
+        "nodes": model.nodes,
+        "real_nodes": case.grid.nx * case.grid.ny,
+        "grid": [ny, nx],
+        "bonds": model.bonds.count,
+        "bonds_per_interior_node": model.lattice.stencil.size,
+        "dx": case.dx,
+        "horizon": case.horizon,
+        "dt_stable": model.stable_time_step(),
+        "memory_bytes": model.memory_bytes(),
+        "c1": model.constants["c1"],
+        "calibration": model.constants["calibration"],
+        "s0_interior": model.constants["s0_interior"],
+        "s0_grain_boundary": model.constants["s0_grain_boundary"],
+        "precrack_bonds_removed": int(np.count_nonzero(model.bonds.precrack_cut)) // 2,
+    }
+    if case.solver.kind == "dynamic":
+        out["dt"] = case.solver.dt
+        out["steps"] = case.solver.steps
+    if model.polycrystal is not None:
+        out["grains"] = model.polycrystal.count
+    return out
+
+
+def energy_balance_error(history: dict) -> float:
+    """max |KE + U + D - W| / max(W, U): relative error of the energy balance."""
+    balance = history["kinetic_energy"] + history["elastic_energy"] + history["dissipated_energy"] - history["external_work"]
+    scale = max(float(np.max(np.abs(history["external_work"]))), float(np.max(history["elastic_energy"])), 1e-300)
+    return float(np.max(np.abs(balance)) / scale)
+
+
+def run(case: Case, out: str | Path | None = None, *, quiet: bool = True, observers: Sequence = (),
+        model: Model | None = None, figures: bool = True) -> Result:
+    """Run ``case``; write a run directory to ``out`` when given.  Returns a :class:`Result`."""
+    t0 = time.perf_counter()
+    model = model or build_model(case)
+    s = case.solver
+    linear = s.kinematics == "linear"
+    summary: dict = {"name": case.name, "kind": s.kind, "nodes": model.nodes, "bonds": model.bonds.count,
+                     "kinematics": s.kinematics}
+    if s.kind == "dynamic":
+        check_time_step(model, s.dt)
+        res = solve_dynamic(model, dt=s.dt, steps=s.steps, linear=linear, breaking=case.breaking,
+                            history_every=s.history_every, snapshot_every=s.snapshot_every,
+                            observers=observers, quiet=quiet)
+        v, history, snapshots = res.v, res.history, res.snapshots
+        summary.update(steps=s.steps, dt=s.dt, final_time=s.steps * s.dt,
+                       broken_bonds=int(history["broken_bonds"][-1]),
+                       energy_balance_error=energy_balance_error(history))
+    else:
+        res = solve_static(model, linear=linear, tolerance=s.tolerance, max_iterations=s.max_iterations,
+                           check_every=s.check_every, quiet=quiet)
+        v, history, snapshots = np.zeros_like(res.u), res.history, []
+        summary.update(converged=res.converged, iterations=res.iterations, residual=res.residual,
+                       tolerance=s.tolerance)
+    summary["solver_seconds"] = res.wall_seconds
+    summary["bond_updates_per_second"] = res.bond_updates_per_second
+    lat = model.lattice
+    iy, ix = np.nonzero(lat.exists)
+    grain = node_arrays(model, model.grain) if model.polycrystal is not None else None
+    if model.polycrystal is not None:
+        summary["grains"] = model.polycrystal.count
+    result = Result(case=case, model=model, kind=s.kind,
+                    x=node_arrays(model, np.stack(lat.coordinates)), u=node_arrays(model, res.u),
+                    v=node_arrays(model, v), damage=node_arrays(model, damage(lat, model.bonds)),
+                    region=node_arrays(model, lat.region).astype(np.int8),
+                    grid_index=np.column_stack([iy, ix]).astype(np.int32), grain=grain,
+                    history=history, summary=summary, snapshots=snapshots)
+    summary["wall_seconds"] = time.perf_counter() - t0
+    if out is not None:
+        from .io import write_run
+
+        write_run(Path(out), result, figures=figures)
+    return result

@@ -1,0 +1,111 @@
+"""Adaptive dynamic relaxation (Kilic & Madenci 2010) for static solutions.
+
+Built on the same force field as the explicit solver, with a fictitious
+diagonal density ``lambda_i`` and an adaptive damping coefficient:
+
+    v^{1/2}   = dt F^0 / (2 lambda)
+    K_ii      = -(F^n - F^{n-1}) / (lambda dt v^{n-1/2})      (local stiffness)
+    c^n       = 2 sqrt(u^T K u / u^T u)
+    v^{n+1/2} = ((2 - c^n dt) v^{n-1/2} + 2 dt F^n / lambda) / (2 + c^n dt)
+    u^{n+1}   = u^n + dt v^{n+1/2}
+
+with dt = 1 and F = F_int + b.  Departure from the book: lambda_i is the
+Gershgorin bound of the node's stiffness row, ``1/4 sum_j |K_ij|``
+(times a safety factor), computed from the actual bond constants, rather than
+the book's uniform ``1/4 (pi delta^2 b) c / dx * 5``; it is stable for the
+same reason and converges several times faster.  Convergence:
+``||F_int + b|| / ||b|| < tolerance`` over the free components.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..model import Model
+from .forces import ForceField
+from .progress import progress_bar
+
+SAFETY = 1.2
+
+
+@dataclass
+class StaticResult:
+    u: np.ndarray
+    converged: bool
+    iterations: int
+    residual: float
+    history: dict
+    wall_seconds: float
+    bond_updates_per_second: float
+
+
+def fictitious_density(model: Model) -> np.ndarray:
+    """(2, NY, NX) lambda: 1/4 of the absolute row sum of the bond stiffness (dt = 1).
+
+    For node i and component a the row of the stiffness matrix holds
+    ``sum_j k_ij n_a n_b`` on the diagonal block and ``-k_ij n_a n_b`` for each
+    neighbour, with ``k_ij = c w V / |xi|``; so ``sum |K| = 2 sum_j k_ij (n_a^2 + |n_x n_y|)``.
+    """
+    lat, st = model.lattice, model.lattice.stencil
+    c = model.bonds.c_table[model.bonds.initial_code]
+    k = c * (st.weight * lat.volume / st.length)[:, None, None]
+    nx, ny = st.di / np.hypot(st.di, st.dj), st.dj / np.hypot(st.di, st.dj)
+    cross = np.abs(nx * ny)
+    lam = np.empty((2,) + lat.shape)
+    for a, n in enumerate((nx, ny)):
+        lam[a] = 0.25 * 2.0 * np.tensordot(n * n + cross, k, axes=(0, 0))
+    lam *= SAFETY
+    return np.where(lam > 0, lam, 1.0)
+
+
+def solve_static(model: Model, *, linear: bool = True, tolerance: float = 1e-6, max_iterations: int = 200000,
+                 check_every: int = 20, quiet: bool = False) -> StaticResult:
+    """Relax to static equilibrium under the model's body forces (no bond breaking)."""
+    loads = model.loads
+    free = loads.free
+    body = np.where(free, loads.body_force, 0.0)
+    b_norm = float(np.linalg.norm(body))
+    if b_norm == 0.0:
+        raise ValueError("static solve needs a load: add a traction boundary condition ([[bc]] type = 'traction')")
+    lam = fictitious_density(model)
+    field_ = ForceField(model, linear=linear, breaking=False)
+    u = np.zeros((2,) + model.lattice.shape)
+    f_old = np.where(free, field_(u).force + body, 0.0)
+    v = np.where(free, 0.5 * f_old / lam, 0.0)
+    u += v
+    history = {"iteration": [], "residual": [], "damping": []}
+    residual, converged, it = float("inf"), False, 0
+    t0 = time.perf_counter()
+    bar = progress_bar(max_iterations, "static (ADR)", quiet)
+    for it in range(1, max_iterations + 1):
+        f_new = (field_(u).force + body) * free
+        with np.errstate(divide="ignore", invalid="ignore"):
+            k_local = np.where(v != 0.0, -(f_new - f_old) / (lam * v), 0.0)
+        num = float(np.sum(u * u * k_local))
+        den = float(np.sum(u * u))
+        damping = 2.0 * np.sqrt(num / den) if num > 0.0 and den > 0.0 else 0.0
+        damping = min(damping, 1.99)
+        v *= 2.0 - damping
+        v += 2.0 * f_new / lam
+        v /= 2.0 + damping
+        u += v
+        f_old = f_new
+        if it % check_every == 0:
+            residual = float(np.linalg.norm(f_old)) / b_norm
+            history["iteration"].append(it)
+            history["residual"].append(residual)
+            history["damping"].append(damping)
+            bar.update(check_every)
+            bar.set_postfix(residual=f"{residual:.2e}", refresh=False)
+            if residual < tolerance:
+                converged = True
+                break
+    bar.close()
+    wall = time.perf_counter() - t0
+    rate = field_.bond_updates * it / wall if wall > 0 else float("nan")
+    return StaticResult(u=u, converged=converged, iterations=it, residual=residual,
+                        history={k: np.asarray(vv) for k, vv in history.items()},
+                        wall_seconds=wall, bond_updates_per_second=rate)
