@@ -94,6 +94,7 @@ def test_piecewise_material_at_centroids():
         ({"bottom": "free"}, "bottom"),
         ({"element": "tri1"}, "element"),
         ({"mesh_size": 0.0}, "mesh_size"),
+        ({"stiffness_at": np.eye(3)}, "stiffness_at"),
     ],
 )
 def test_bad_input_raises_naming_argument(kwargs, name):

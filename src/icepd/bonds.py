@@ -17,6 +17,7 @@ from . import material
 from .lattice import Lattice, neighbour_view
 
 KIND_NONE, KIND_TYPE1, KIND_TYPE2, KIND_GRAIN_BOUNDARY = 0, 1, 2, 3
+TIP_TOLERANCE = 1e-9
 KIND_NAMES = {KIND_NONE: "none", KIND_TYPE1: "interior type 1", KIND_TYPE2: "interior type 2", KIND_GRAIN_BOUNDARY: "grain boundary"}
 
 
@@ -121,27 +122,36 @@ def precrack_cuts(lattice: Lattice, segments) -> np.ndarray:
 
     A bond a->b crosses the crack p->q when a and b lie on different sides of
     the line through p, q and the intersection lies on the crack (0 <= t <= 1).
-    A node exactly on the crack line counts as lying on its positive side
-    (``cross(q - p, a - p) >= 0``, the left of p->q), so a crack through a node
-    column cuts the bonds from that column to the negative side only.  Each
-    bond is decided once and mirrored, so both copies agree.
+    A node exactly on the crack line counts as lying on its +x side (its +y
+    side for a horizontal crack), whichever way the segment is given: a crack
+    through a node column cuts the bonds from that column to the -x side only,
+    as if the crack ran an infinitesimal distance to the left of the column.
+    The crack is a closed segment: a bond passing through its end point (to
+    within ``TIP_TOLERANCE`` of its length, against round-off) is cut.
+    Each bond is decided once and mirrored, so both copies agree.
     """
     st = lattice.stencil
     x, y = lattice.coordinates
+    # far-end coordinates taken from the grid itself (not x + di dx), so a node
+    # lying exactly on the crack line is on it whichever end of a bond it is
+    xb_all, yb_all = neighbour_values(lattice, x, np.nan), neighbour_values(lattice, y, np.nan)
     cut = np.zeros((st.size,) + lattice.shape, dtype=bool)
     for p, q in segments:
+        if q[1] > p[1] or (q[1] == p[1] and q[0] < p[0]):
+            p, q = q, p  # orient p->q downwards (or along +x): its left side is then +x (or +y)
         px, py = p
         tx, ty = q[0] - px, q[1] - py
+        da = tx * (y - py) - ty * (x - px)
         for k in range(st.size):
             bx, by = st.di[k] * lattice.dx, st.dj[k] * lattice.dx  # bond vector b - a
-            da = tx * (y - py) - ty * (x - px)
-            db = tx * (y + by - py) - ty * (x + bx - px)
-            crosses = (da >= 0) != (db >= 0)
             denom = tx * by - ty * bx
             if denom == 0.0:
                 continue  # bond parallel to the crack never crosses it
-            t = ((x - px) * by - (y - py) * bx) / denom
-            cut[k] |= crosses & (t >= 0.0) & (t <= 1.0)
+            with np.errstate(invalid="ignore"):
+                db = tx * (yb_all[k] - py) - ty * (xb_all[k] - px)
+                crosses = (da >= 0) != (db >= 0)
+                t = ((x - px) * by - (y - py) * bx) / denom
+                cut[k] |= crosses & (t >= -TIP_TOLERANCE) & (t <= 1.0 + TIP_TOLERANCE) & np.isfinite(db)
     return lattice.stencil.mirror(cut) & lattice.bond_exists
 
 

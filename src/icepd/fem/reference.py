@@ -94,7 +94,9 @@ class FemSolution:
         return np.column_stack([values[:n], values[n:]])
 
 
-def _check_inputs(lx, ly, traction, bottom, element) -> None:
+def _check_inputs(lx, ly, stiffness_at, traction, bottom, element) -> None:
+    if not callable(stiffness_at):
+        raise ValueError(f"stiffness_at must be callable, got {type(stiffness_at).__name__}")
     for name, value in (("lx", lx), ("ly", ly), ("traction", traction)):
         if not isinstance(value, (int, float, np.integer, np.floating)) or not math.isfinite(value):
             raise ValueError(f"{name} must be a finite number, got {value!r}")
@@ -192,7 +194,7 @@ def solve_plate(
     default ``min(lx, ly) / DEFAULT_DIVISIONS``; each side gets
     ``ceil(side / h)`` elements.  ``element``: ``"quad2"`` or ``"quad1"``.
     """
-    _check_inputs(lx, ly, traction, bottom, element)
+    _check_inputs(lx, ly, stiffness_at, traction, bottom, element)
     nx, ny = _divisions(lx, ly, mesh_size)
     return _solve(lx, ly, stiffness_at, traction, bottom, element, nx, ny)
 
@@ -215,7 +217,7 @@ def refinement_change(
     ``n_samples x n_samples`` grid of the plate, and returns
     ``||u_fine - u_coarse|| / ||u_fine||`` (dimensionless).
     """
-    _check_inputs(lx, ly, traction, bottom, element)
+    _check_inputs(lx, ly, stiffness_at, traction, bottom, element)
     nx, ny = _divisions(lx, ly, mesh_size)
     xs = (np.arange(n_samples) + 0.5) * lx / n_samples
     ys = (np.arange(n_samples) + 0.5) * ly / n_samples

@@ -1,0 +1,108 @@
+"""Physics of the engine: statics against elasticity, energy, rigid motions, kernel vs NumPy."""
+
+import numpy as np
+import pytest
+
+from conftest import PULLED, UNIAXIAL, make_case
+from icepd.kernels import bond_forces
+from icepd.kernels.reference import bond_forces_numpy
+from icepd.model import build_model
+from icepd.solvers import ForceField, solve_dynamic, solve_static
+
+
+def interior_strain(model, u, margin):
+    """Least-squares strains (eps_xx, eps_yy) of nodes farther than ``margin`` from every edge."""
+    x, y = model.lattice.coordinates
+    p = model.case.plate
+    sel = model.lattice.real & (x > margin) & (x < p.lx - margin) & (y > margin) & (y < p.ly - margin)
+    a = np.column_stack([x[sel], y[sel], np.ones(sel.sum())])
+    gx = np.linalg.lstsq(a, u[0][sel], rcond=None)[0]
+    gy = np.linalg.lstsq(a, u[1][sel], rcond=None)[0]
+    return gx[0], gy[1]
+
+
+def test_uniaxial_tension_matches_elasticity():
+    case = make_case(UNIAXIAL)
+    model = build_model(case)
+    res = solve_static(model, linear=True, tolerance=1e-8, quiet=True)
+    assert res.converged and res.residual < 1e-8
+    exx, eyy = interior_strain(model, res.u, 2 * case.horizon)
+    P, E, nu = 1.0e6, case.material.E, 1.0 / 3.0
+    assert eyy == pytest.approx(P / E, rel=0.02)
+    assert -exx == pytest.approx(nu * P / E, rel=0.05)
+
+
+def test_uncalibrated_lattice_is_measurably_too_soft():
+    """Without the lattice-sum calibration (partial volumes on) the plate is about 14% too
+    soft, so the elasticity test above can fail."""
+    case = make_case(UNIAXIAL, **{"material.calibrate": False})
+    model = build_model(case)
+    res = solve_static(model, linear=True, tolerance=1e-8, quiet=True)
+    _, eyy = interior_strain(model, res.u, 2 * case.horizon)
+    assert eyy > 1.1 * 1.0e6 / case.material.E
+
+
+def test_undamaged_dynamics_conserves_energy_and_momentum():
+    case = make_case(PULLED)
+    model = build_model(case)
+    res = solve_dynamic(model, dt=2e-9, steps=5000, linear=False, breaking=False, history_every=50, quiet=True)
+    h = res.history
+    balance = h["kinetic_energy"] + h["elastic_energy"] + h["dissipated_energy"] - h["external_work"]
+    assert h["elastic_energy"].max() > 0
+    assert np.abs(balance).max() <= 0.005 * h["elastic_energy"].max()
+    # internal forces sum to zero (Newton's third law) at the final state
+    f = ForceField(model, linear=False, breaking=False)(res.u).force
+    scale = np.abs(f).sum()
+    assert abs(f[0].sum()) < 1e-12 * scale and abs(f[1].sum()) < 1e-12 * scale
+
+
+@pytest.mark.parametrize("motion", ["translation", "rotation"])
+def test_rigid_motion_gives_zero_force(motion):
+    case = make_case(PULLED, **{"grid.nx": 20, "grid.ny": 20})
+    model = build_model(case)
+    x, y = model.lattice.coordinates
+    if motion == "translation":
+        u = np.stack([np.full_like(x, 3e-4), np.full_like(y, -2e-4)])
+    else:
+        a = 0.3  # rad: a large rotation, exact (not linearised)
+        u = np.stack([(np.cos(a) - 1) * x - np.sin(a) * y, np.sin(a) * x + (np.cos(a) - 1) * y])
+    f = ForceField(model, linear=False, breaking=True)(u).force
+    typical = model.constants["c1"] * 1e-3 * model.lattice.volume * 28  # force density of a 0.1% stretch
+    assert np.abs(f).max() < 1e-9 * typical
+    assert np.count_nonzero(model.bonds.code) == np.count_nonzero(model.bonds.initial_code)
+
+
+@pytest.mark.parametrize("linear", [False, True])
+def test_numba_kernel_matches_numpy_reference(linear):
+    case = make_case(PULLED, **{"grid.nx": 16, "grid.ny": 16})
+    model = build_model(case)
+    rng = np.random.default_rng(1)
+    s0 = model.bonds.s0_table.copy()
+    s0[1:] = 2e-3
+    u = rng.normal(scale=2e-3 * case.dx, size=(2,) + model.lattice.shape)
+    ff = ForceField(model, linear=linear, breaking=True)
+    outs = []
+    for kernel in (bond_forces, bond_forces_numpy):
+        code = model.bonds.initial_code.copy()
+        ny, nx = model.lattice.shape
+        fx, fy = np.zeros((ny, nx)), np.zeros((ny, nx))
+        e, eb, nb = np.zeros(ny), np.zeros(ny), np.zeros(ny, dtype=np.int64)
+        kernel(u[0], u[1], code, ff.c_table, s0, ff.di, ff.dj, ff.xi_x, ff.xi_y, ff.xi_len,
+               ff.weight_volume, linear, fx, fy, e, eb, nb)
+        outs.append((fx, fy, code, e, eb, nb))
+    (fx, fy, code, e, eb, nb), (rfx, rfy, rcode, re, reb, rnb) = outs
+    assert 0 < nb.sum() < np.count_nonzero(model.bonds.initial_code)  # some, not all, bonds broke
+    assert np.array_equal(code, rcode) and np.array_equal(nb, rnb)
+    scale = np.abs(rfx).max()
+    assert np.allclose(fx, rfx, rtol=1e-12, atol=1e-12 * scale) and np.allclose(fy, rfy, rtol=1e-12, atol=1e-12 * scale)
+    assert np.allclose(e, re, rtol=1e-12) and np.allclose(eb, reb, rtol=1e-12)
+
+
+def test_time_step_above_bound_is_refused():
+    from icepd.solvers.explicit import StabilityError
+
+    case = make_case(PULLED)
+    model = build_model(case)
+    bound = model.stable_time_step()
+    with pytest.raises(StabilityError, match="solver.dt"):
+        solve_dynamic(model, dt=1.5 * bound, steps=1, quiet=True)
