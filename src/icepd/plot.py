@@ -115,6 +115,8 @@ def plot_arrays(data: dict, out: Path, lx: float, ly: float, title: str = "") ->
         paths.append(out / "history.png")
         fig.savefig(paths[-1], dpi=130)
         plt.close(fig)
+        if "broken_grain_boundary" in hist:
+            paths.append(plot_fracture_history(hist, out / "fracture_history.png"))
     elif "residual" in hist and len(hist["residual"]):
         fig, ax = plt.subplots(figsize=(6.5, 4), constrained_layout=True)
         ax.semilogy(hist["iteration"], hist["residual"])
@@ -125,6 +127,71 @@ def plot_arrays(data: dict, out: Path, lx: float, ly: float, title: str = "") ->
         fig.savefig(paths[-1], dpi=130)
         plt.close(fig)
     return paths
+
+
+def plot_fracture_history(hist: dict, path: Path) -> Path:
+    """Broken bonds by class, reaction forces and crack extension over time."""
+    plt = _plt()
+    t = hist["time"] * 1e6
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4), constrained_layout=True)
+    ax = axes[0]
+    ax.plot(t, hist["broken_grain_boundary"], label="grain boundary")
+    ax.plot(t, hist["broken_interior"], label="grain interior")
+    ax.set_ylabel("broken bonds")
+    ax.set_title("broken bonds by class")
+    ax.legend()
+    ax = axes[1]
+    for key in sorted(k for k in hist if k.startswith("reaction_") and k.endswith("_x")):
+        ax.plot(t, hist[key], label=key.replace("reaction_", "").replace("_", " "))
+    ax.set_ylabel("force on the layer (N)")
+    ax.set_title("reaction forces")
+    ax.legend()
+    ax = axes[2]
+    for key in sorted(k for k in hist if k.startswith("crack_extension_")):
+        ax.plot(t, np.asarray(hist[key]) * 1e3, label=f"notch {key.rsplit('_', 1)[1]}")
+    ax.set_ylabel("crack extension (mm)")
+    ax.set_title("crack extension from each notch tip")
+    ax.legend()
+    for ax in axes:
+        ax.set_xlabel("time (µs)")
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return Path(path)
+
+
+def damage_montage(runs: list[dict], rows: list, cols: list, row_label: str, col_label: str, path: Path) -> Path:
+    """Grid of damage maps (as the paper's Fig 16): ``runs`` items carry
+    ``row``, ``col`` and ``run_dir``; missing or failed runs stay blank."""
+    import tomllib
+
+    plt = _plt()
+    fig, axes = plt.subplots(len(rows), len(cols), figsize=(3.2 * len(cols), 3.0 * len(rows)),
+                             squeeze=False, constrained_layout=True)
+    for ax in axes.ravel():
+        ax.set_xticks([])
+        ax.set_yticks([])
+    for run in runs:
+        if run.get("run_dir") is None or not (Path(run["run_dir"]) / "result.h5").is_file():
+            continue
+        r, c = rows.index(run["row"]), cols.index(run["col"])
+        data = load_run(run["run_dir"])
+        case = tomllib.loads(data["case_toml"])
+        lx, ly = case["plate"]["lx"], case["plate"]["ly"]
+        real = data["region"] == 0
+        ax = axes[r, c]
+        ax.imshow(grid_image(np.where(real, data["damage"], np.nan), data["grid_index"]), origin="lower",
+                  extent=_extent(data["x"], data["grid_index"]), cmap="inferno", vmin=0, vmax=1,
+                  interpolation="nearest")
+        draw_segments(ax, boundary_segments_from(data, lx, ly), color="cyan", lw=0.3)
+        ax.set_xlim(0, lx * 1e3)
+        ax.set_ylim(0, ly * 1e3)
+    for r, value in enumerate(rows):
+        axes[r, 0].set_ylabel(f"{row_label} = {value}")
+    for c, value in enumerate(cols):
+        axes[0, c].set_title(f"{col_label} = {value}")
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)
 
 
 def plot_result(result, out: Path) -> list[Path]:

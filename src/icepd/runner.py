@@ -10,6 +10,7 @@ import numpy as np
 
 from .bonds import damage
 from .case import Case
+from .metrics import FractureObserver, fracture_measures
 from .model import Model, build_model
 from .result import Result, node_arrays
 from .solvers import solve_dynamic, solve_static
@@ -66,11 +67,11 @@ def run(case: Case, out: str | Path | None = None, *, quiet: bool = True, observ
         check_time_step(model, s.dt)
         res = solve_dynamic(model, dt=s.dt, steps=s.steps, linear=linear, breaking=case.breaking,
                             history_every=s.history_every, snapshot_every=s.snapshot_every,
-                            observers=observers, quiet=quiet)
+                            observers=[FractureObserver(model), *observers], quiet=quiet)
         v, history, snapshots = res.v, res.history, res.snapshots
         summary.update(steps=s.steps, dt=s.dt, final_time=s.steps * s.dt,
-                       broken_bonds=int(history["broken_bonds"][-1]),
                        energy_balance_error=energy_balance_error(history))
+        summary.update(fracture_measures(model, history))
     else:
         res = solve_static(model, linear=linear, tolerance=s.tolerance, max_iterations=s.max_iterations,
                            check_every=s.check_every, quiet=quiet)
