@@ -97,7 +97,7 @@ def cmd_run(args) -> int:
     else:
         print(f"  {s['steps']} steps of {s['dt']:.3g} s, {s['broken_bonds']} bonds broken, "
               f"energy balance error {s['energy_balance_error']:.2e}")
-        for key in ("intergranular_fraction", "damaged_area_fraction", "max_crack_speed"):
+        for key in ("intergranular_fraction", "damaged_area_fraction", "gb_bond_share", "max_crack_speed", "mean_crack_speed"):
             if key in s and s[key] is not None:
                 print(f"  {key.replace('_', ' ')}: {s[key]:.4g}")
     print(f"  {s['bond_updates_per_second'] / 1e6:.0f} million bond updates per second, {s['wall_seconds']:.1f} s wall")

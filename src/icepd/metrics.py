@@ -17,7 +17,10 @@ Conventions:
   other; its distance from the notch tip is the crack extension.  The notch's
   own damage does not count, and two cracks that meet do not swap tips.  The crack speed is the extension's growth over a window of
   :func:`speed_window` (long enough that one grid spacing is less than 10% of
-  the Rayleigh speed), so the grid's discreteness does not read as speed.
+  the Rayleigh speed), so the grid's discreteness does not read as speed;
+  damage runs up to a horizon ahead of the true tip, so this windowed maximum
+  can exceed the average by about delta / window.  ``mean_crack_speed`` is the
+  least-squares slope of the extension once it exceeds one horizon.
 """
 
 from __future__ import annotations
@@ -173,8 +176,9 @@ def fracture_measures(model: Model, history: dict) -> dict:
     }
     out["intergranular_ratio"] = (out["intergranular_fraction"] / out["gb_bond_share"]
                                   if out["intergranular_fraction"] is not None and out["gb_bond_share"] > 0 else None)
-    speeds = []
+    speeds, means = [], []
     window = speed_window(model)
+    horizon = model.lattice.stencil.horizon
     for i in range(len(model.case.precrack)):
         key = f"crack_extension_{i}"
         if key in history:
@@ -183,6 +187,11 @@ def fracture_measures(model: Model, history: dict) -> dict:
             if np.any(np.isfinite(v)):
                 speeds.append(float(np.nanmax(v)))
             out[f"crack_extension_{i}"] = float(history[key][-1])
+            growing = np.asarray(history[key]) > horizon
+            if np.count_nonzero(growing) >= 3:
+                means.append(float(np.polyfit(history["time"][growing], history[key][growing], 1)[0]))
     out["max_crack_speed"] = max(speeds) if speeds else None
+    # average speed: least-squares slope of the extension once it exceeds one horizon
+    out["mean_crack_speed"] = float(np.mean(means)) if means else None
     out["crack_speed_window"] = window
     return out

@@ -41,7 +41,7 @@ from pathlib import Path
 from .case import CaseError
 
 MEASURES = ("intergranular_fraction", "gb_bond_share", "intergranular_ratio", "damaged_area_fraction",
-            "broken_bonds", "broken_grain_boundary", "broken_interior", "max_crack_speed",
+            "broken_bonds", "broken_grain_boundary", "broken_interior", "max_crack_speed", "mean_crack_speed",
             "energy_balance_error", "nodes", "bonds", "wall_seconds", "bond_updates_per_second")
 SEED_KEY = "grains.seed"
 
@@ -248,7 +248,8 @@ def write_stats(path: Path, rows: list[dict], group_keys: list[str]) -> Path:
     for row in rows:
         if row["status"] in ("done", "cached"):
             groups.setdefault(tuple(row[k] for k in group_keys), []).append(row)
-    stats_cols = ("intergranular_fraction", "gb_bond_share", "intergranular_ratio", "damaged_area_fraction", "max_crack_speed")
+    stats_cols = ("intergranular_fraction", "gb_bond_share", "intergranular_ratio", "damaged_area_fraction",
+                  "max_crack_speed", "mean_crack_speed")
     columns = [*group_keys, "seeds", *(f"{m}_{s}" for m in stats_cols for s in ("mean", "std"))]
     buf = _io.StringIO()
     writer = csv.DictWriter(buf, fieldnames=columns)
