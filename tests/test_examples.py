@@ -1,0 +1,15 @@
+"""Every example runs (shortened) as a smoke test."""
+
+import runpy
+from pathlib import Path
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+
+
+def test_gbc_comparison_example(capsys):
+    module = runpy.run_path(str(EXAMPLES / "gbc_comparison.py"))
+    rows = module["main"](40, 300)
+    out = capsys.readouterr().out
+    assert "GBC = 0.5" in out and "GBC = 2.0" in out
+    # weak grain boundaries break more grain-boundary bonds than strong ones
+    assert rows[0.5]["broken_grain_boundary"] > rows[2.0]["broken_grain_boundary"]
