@@ -122,8 +122,12 @@ def cmd_info(args) -> int:
     if args.json:
         print(json.dumps(data, indent=2))
     else:
+        classes = data.pop("bond_classes")
         for key, value in data.items():
             print(f"{key:>26}: {value:.6g}" if isinstance(value, float) else f"{key:>26}: {value}")
+        print("bond classes (code, kind, c in N/m^6, critical stretch, bonds):")
+        for c in classes:
+            print(f"  {c['code']:>4}  {c['kind']:<16} {c['c']:.4e}  {c['s0']:.4g}  {c['bonds']}")
     return 0
 
 

@@ -44,7 +44,19 @@ def info(case: Case, model: Model | None = None) -> dict:
         out["steps"] = case.solver.steps
     if model.polycrystal is not None:
         out["grains"] = model.polycrystal.count
+    out["bond_classes"] = bond_classes(model)
     return out
+
+
+def bond_classes(model: Model) -> list[dict]:
+    """The bond class table: kind, constant c (N/m^6), critical stretch and number
+    of bonds (pairs) of each class at t = 0.  ``s0 = inf`` marks no-fail bonds."""
+    from .bonds import KIND_NAMES
+
+    b = model.bonds
+    counts = np.bincount(b.initial_code.ravel(), minlength=len(b.c_table)) // 2
+    return [{"code": i, "kind": KIND_NAMES[int(b.kind_table[i])], "c": float(b.c_table[i]),
+             "s0": float(b.s0_table[i]), "bonds": int(counts[i])} for i in range(1, len(b.c_table))]
 
 
 def energy_balance_error(history: dict) -> float:
