@@ -1,4 +1,4 @@
-"""The force kernel: bond forces, bond breaking and bond energies on plain arrays.
+"""The force kernels: bond forces, bond breaking and bond energies on plain arrays.
 
 No boundary conditions, no I/O, no dataclasses: arrays in, arrays out.
 
@@ -6,7 +6,7 @@ For node ``i = (iy, ix)`` and stencil offset ``k`` the neighbour is
 ``j = (iy + dj[k], ix + di[k])``, the reference bond ``xi = (di, dj) dx``
 and the relative displacement ``eta = u_j - u_i``.  With ``c = c_table[code]``
 and ``w = weight_volume[k]`` (neighbour volume times its partial-volume
-factor, m^3) the kernel computes
+factor, m^3) the kernels compute
 
 - nonlinear (Eq 5):  ``s = (|xi + eta| - |xi|) / |xi|``,
   ``f_i += c s w (xi + eta) / |xi + eta|`` (Eq 4);
@@ -14,10 +14,41 @@ factor, m^3) the kernel computes
 
 ``f`` is a force density (N/m^3).  A bond with ``s > s0_table[code]`` breaks
 in this call: its code becomes 0 (``c_table[0] = 0``, ``s0_table[0] = inf``)
-and it carries no force.  Per row it also sums, for the intact bonds, the
-energy ``1/4 c s^2 |xi| w`` (each bond is seen from both ends, so summing over
-all nodes and multiplying by the node volume gives the elastic energy in J),
-the same quantity for bonds broken in this call, and their number.
+and it carries no force.  Both kernels also sum, per row, the elastic energy
+of the intact bonds, the energy of the bonds broken in this call and the
+number of directed bonds broken (each bond is stored and counted twice, once
+from each end).  Summing a row output over all rows and multiplying the
+energies by the node volume gives the totals (J).
+
+Two kernels with the same physics:
+
+:func:`pair_forces` (the fast one, used by the solvers)
+    Newton's third law: each bond pair is computed once, from the end with
+    the lower row (or, in the same row, the lower column), over the "half
+    stencil" of offsets with ``dj > 0 or (dj == 0 and di > 0)``, and its force
+    is added to node i and subtracted from node j.  Rows are processed in
+    blocks of :data:`BLOCK` rows; a block writes to its own rows and the
+    first ``max dj`` rows of the next block, so even blocks run in parallel
+    first, then odd blocks.  The block layout does not depend on the number
+    of threads, so the result is bit-for-bit the same for any thread count.
+    Requires the two stored copies of every bond to have the same code (what
+    :mod:`icepd.bonds` builds); it reads only the half-stencil copies and,
+    when a bond breaks, zeroes both.
+
+:func:`gather_forces` (and its wrapper :func:`bond_forces`)
+    Every node gathers all its bonds (each pair is computed twice, from both
+    ends, with negated inputs, so both copies see the bitwise same stretch and
+    break together).  No write conflicts, parallel over rows.  Its per-row
+    outputs follow the original definition (energy ``1/4 c s^2 |xi| w`` for
+    each directed bond of the row's nodes).
+
+Both inner loops are written for the LLVM loop vectoriser: contiguous
+``ix`` loops starting at index 0 (so no negative-index wraparound), no views
+of arguments inside the parallel loop (so numba can mark arguments
+``noalias``), branch-free selects for breaking, and the rare code update in a
+separate scalar pass run only for (row, offset) segments where a bond broke
+(recomputing the bitwise same stretch).  No ``fastmath``: results agree with
+:mod:`icepd.kernels.reference` to round-off.
 """
 
 from __future__ import annotations
@@ -25,10 +56,222 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
+#: rows per block of :func:`pair_forces`; must be >= the largest |dj| of the
+#: stencil (3 for delta = 3.015 dx).  Fixed, so results do not depend on the
+#: number of threads.
+BLOCK = 4
 
-@njit(parallel=True, cache=True, fastmath=False, boundscheck=False)
-def bond_forces(ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len, weight_volume, linear,
-                fx, fy, row_energy, row_broken_energy, row_broken_count):
+
+def half_stencil(di: np.ndarray, dj: np.ndarray) -> np.ndarray:
+    """Indices of the offsets with ``dj > 0 or (dj == 0 and di > 0)`` (int64)."""
+    di, dj = np.asarray(di), np.asarray(dj)
+    return np.flatnonzero((dj > 0) | ((dj == 0) & (di > 0))).astype(np.int64)
+
+
+# ---------------------------------------------------------------------------
+# pair kernel (Newton's third law)
+
+
+@njit(inline="always", boundscheck=False)
+def _pair_row(iy, k, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len, weight_volume,
+              linear, want_energy, fx, fy, escr, tx, ty):
+    """Bond pairs (iy, ix) -> (iy + dj, ix + di) of one half-stencil offset.
+
+    Adds the pair force to both ends, the pair energy to ``escr[iy]``;
+    returns the number of pairs stretched past s0 (their force is left out).
+    """
+    ny = ux.shape[0]
+    nx = ux.shape[1]
+    di = off_di[k]
+    dj = off_dj[k]
+    jy = iy + dj
+    if jy >= ny:
+        return 0
+    ix0 = max(0, -di)
+    jx0 = max(0, di)
+    n = min(nx, nx - di) - ix0
+    ex = xi_x[k]
+    ey = xi_y[k]
+    length = xi_len[k]
+    inv_len = 1.0 / length
+    wv = weight_volume[k]
+    qe = 0.5 * length * wv  # both ends: 2 x 1/4 c s^2 |xi| w
+    cnt = 0
+    if dj > 0:  # other end in a later row: add to both rows in one pass
+        if linear:
+            dirx = ex * inv_len
+            diry = ey * inv_len
+            for t in range(n):
+                cd = code[k, iy, ix0 + t]
+                c = c_table[cd]
+                s = (ex * (ux[jy, jx0 + t] - ux[iy, ix0 + t]) + ey * (uy[jy, jx0 + t] - uy[iy, ix0 + t])) * inv_len * inv_len
+                brk = s > s0_table[cd]
+                cnt += brk
+                f = 0.0 if brk else c * s * wv
+                gx = f * dirx
+                gy = f * diry
+                fx[iy, ix0 + t] += gx
+                fy[iy, ix0 + t] += gy
+                fx[jy, jx0 + t] -= gx
+                fy[jy, jx0 + t] -= gy
+                if want_energy:
+                    escr[iy, ix0 + t] += 0.0 if brk else qe * c * s * s
+        else:
+            for t in range(n):
+                cd = code[k, iy, ix0 + t]
+                c = c_table[cd]
+                yx = ex + (ux[jy, jx0 + t] - ux[iy, ix0 + t])
+                yy = ey + (uy[jy, jx0 + t] - uy[iy, ix0 + t])
+                cur = np.sqrt(yx * yx + yy * yy)
+                s = (cur - length) * inv_len
+                brk = s > s0_table[cd]
+                cnt += brk
+                g = 0.0 if brk else c * s * wv / cur
+                gx = g * yx
+                gy = g * yy
+                fx[iy, ix0 + t] += gx
+                fy[iy, ix0 + t] += gy
+                fx[jy, jx0 + t] -= gx
+                fy[jy, jx0 + t] -= gy
+                if want_energy:
+                    escr[iy, ix0 + t] += 0.0 if brk else qe * c * s * s
+    else:  # same row, other end di = 1..3 columns on: via a scratch row (no loop-carried dependence)
+        if linear:
+            dirx = ex * inv_len
+            diry = ey * inv_len
+            for t in range(n):
+                cd = code[k, iy, ix0 + t]
+                c = c_table[cd]
+                s = (ex * (ux[jy, jx0 + t] - ux[iy, ix0 + t]) + ey * (uy[jy, jx0 + t] - uy[iy, ix0 + t])) * inv_len * inv_len
+                brk = s > s0_table[cd]
+                cnt += brk
+                f = 0.0 if brk else c * s * wv
+                tx[iy, t] = f * dirx
+                ty[iy, t] = f * diry
+                if want_energy:
+                    escr[iy, ix0 + t] += 0.0 if brk else qe * c * s * s
+        else:
+            for t in range(n):
+                cd = code[k, iy, ix0 + t]
+                c = c_table[cd]
+                yx = ex + (ux[jy, jx0 + t] - ux[iy, ix0 + t])
+                yy = ey + (uy[jy, jx0 + t] - uy[iy, ix0 + t])
+                cur = np.sqrt(yx * yx + yy * yy)
+                s = (cur - length) * inv_len
+                brk = s > s0_table[cd]
+                cnt += brk
+                g = 0.0 if brk else c * s * wv / cur
+                tx[iy, t] = g * yx
+                ty[iy, t] = g * yy
+                if want_energy:
+                    escr[iy, ix0 + t] += 0.0 if brk else qe * c * s * s
+        for t in range(n):
+            fx[iy, ix0 + t] += tx[iy, t]
+            fy[iy, ix0 + t] += ty[iy, t]
+        for t in range(n):
+            fx[iy, jx0 + t] -= tx[iy, t]
+            fy[iy, jx0 + t] -= ty[iy, t]
+    return cnt
+
+
+@njit(inline="always", boundscheck=False)
+def _pair_break(iy, k, kk, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len, weight_volume, linear):
+    """Zero both copies of the bonds of (row iy, offset k) stretched past s0
+    (the same stretch, bit for bit, as :func:`_pair_row`); return their energy."""
+    nx = ux.shape[1]
+    di = off_di[k]
+    jy = iy + off_dj[k]
+    ix0 = max(0, -di)
+    jx0 = max(0, di)
+    n = min(nx, nx - di) - ix0
+    ex = xi_x[k]
+    ey = xi_y[k]
+    length = xi_len[k]
+    inv_len = 1.0 / length
+    qe = 0.5 * length * weight_volume[k]
+    energy = 0.0
+    for t in range(n):
+        cd = code[k, iy, ix0 + t]
+        if linear:
+            s = (ex * (ux[jy, jx0 + t] - ux[iy, ix0 + t]) + ey * (uy[jy, jx0 + t] - uy[iy, ix0 + t])) * inv_len * inv_len
+        else:
+            yx = ex + (ux[jy, jx0 + t] - ux[iy, ix0 + t])
+            yy = ey + (uy[jy, jx0 + t] - uy[iy, ix0 + t])
+            s = (np.sqrt(yx * yx + yy * yy) - length) * inv_len
+        if s > s0_table[cd]:
+            code[k, iy, ix0 + t] = 0
+            code[kk, jy, jx0 + t] = 0
+            energy += qe * c_table[cd] * s * s
+    return energy
+
+
+@njit(inline="always", boundscheck=False)
+def _pair_block(b, first_phase, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len, weight_volume,
+                half, opposite, linear, want_energy, fx, fy, escr, tx, ty, row_energy, row_broken_energy, row_broken_count):
+    ny = ux.shape[0]
+    nx = ux.shape[1]
+    r0 = b * BLOCK
+    r1 = min(ny, r0 + BLOCK)
+    if first_phase:  # even block: zero its rows and the next (odd) block's, which nobody else touches yet
+        for iy in range(r0, min(ny, r0 + 2 * BLOCK)):
+            for ix in range(nx):
+                fx[iy, ix] = 0.0
+                fy[iy, ix] = 0.0
+    for iy in range(r0, r1):
+        if want_energy:
+            for ix in range(nx):
+                escr[iy, ix] = 0.0
+        broken = 0
+        broken_energy = 0.0
+        for h in range(half.shape[0]):
+            k = half[h]
+            cnt = _pair_row(iy, k, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len, weight_volume,
+                            linear, want_energy, fx, fy, escr, tx, ty)
+            if cnt > 0:
+                broken += 2 * cnt
+                broken_energy += _pair_break(iy, k, opposite[k], ux, uy, code, c_table, s0_table, off_di, off_dj,
+                                             xi_x, xi_y, xi_len, weight_volume, linear)
+        energy = 0.0
+        if want_energy:
+            for ix in range(nx):
+                energy += escr[iy, ix]
+        row_energy[iy] = energy
+        row_broken_energy[iy] = broken_energy
+        row_broken_count[iy] = broken
+
+
+@njit(parallel=True, cache=True, boundscheck=False)
+def pair_forces(ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len, weight_volume, half, opposite,
+                linear, want_energy, fx, fy, escr, tx, ty, row_energy, row_broken_energy, row_broken_count):
+    """Internal force density of every node, each bond pair computed once; break overstretched bonds.
+
+    Arguments as :func:`gather_forces`, plus
+        half: (H,) int64 offsets of the half stencil (:func:`half_stencil`)
+        opposite: (K,) int64 index of the offset (-di, -dj)
+        tx, ty: (NY, NX) scratch
+    ``row_energy[iy]`` holds the energy of the pairs owned by row ``iy`` (both
+    ends), ``row_broken_count[iy]`` twice the pairs it broke; the totals equal
+    those of :func:`gather_forces`.  The largest |dj| must be <= :data:`BLOCK`.
+    """
+    ny = ux.shape[0]
+    nblocks = (ny + BLOCK - 1) // BLOCK
+    for p in prange((nblocks + 1) // 2):
+        _pair_block(2 * p, True, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len, weight_volume,
+                    half, opposite, linear, want_energy, fx, fy, escr, tx, ty, row_energy, row_broken_energy,
+                    row_broken_count)
+    for p in prange(nblocks // 2):
+        _pair_block(2 * p + 1, False, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len, weight_volume,
+                    half, opposite, linear, want_energy, fx, fy, escr, tx, ty, row_energy, row_broken_energy,
+                    row_broken_count)
+
+
+# ---------------------------------------------------------------------------
+# gather kernel (every directed bond)
+
+
+@njit(parallel=True, cache=True, boundscheck=False)
+def gather_forces(ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len, weight_volume, linear,
+                  want_energy, fx, fy, escr, row_energy, row_broken_energy, row_broken_count):
     """Gather the internal force density of every node and break overstretched bonds.
 
     Arguments (shapes; K offsets, grid (NY, NX)):
@@ -39,7 +282,9 @@ def bond_forces(ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_
         xi_x, xi_y, xi_len: (K,) reference bond vector and length (m)
         weight_volume: (K,) neighbour volume times partial-volume factor (m^3)
         linear: bool, linearised kinematics
+        want_energy: bool, compute ``row_energy`` (else it is set to 0)
         fx, fy: (NY, NX) output force density (N/m^3)
+        escr: (NY, NX) scratch
         row_energy, row_broken_energy: (NY,) output, sum of 1/4 c s^2 |xi| w (J/m^3)
         row_broken_count: (NY,) output, directed bonds broken in this call
     """
@@ -50,49 +295,81 @@ def bond_forces(ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_
         for ix in range(nx):
             fx[iy, ix] = 0.0
             fy[iy, ix] = 0.0
-        energy = 0.0
-        broken_energy = 0.0
+            escr[iy, ix] = 0.0
         broken = 0
+        broken_energy = 0.0
         for k in range(n_off):
             di = off_di[k]
-            dj = off_dj[k]
-            jy = iy + dj
+            jy = iy + off_dj[k]
             if jy < 0 or jy >= ny:
                 continue
             ix0 = max(0, -di)
-            ix1 = min(nx, nx - di)
+            jx0 = max(0, di)
+            n = min(nx, nx - di) - ix0
             ex = xi_x[k]
             ey = xi_y[k]
             length = xi_len[k]
             inv_len = 1.0 / length
             wv = weight_volume[k]
-            code_k = code[k, iy]
-            for ix in range(ix0, ix1):
-                cd = code_k[ix]
-                c = c_table[cd]
-                etax = ux[jy, ix + di] - ux[iy, ix]
-                etay = uy[jy, ix + di] - uy[iy, ix]
-                if linear:
-                    s = (ex * etax + ey * etay) * inv_len * inv_len
-                    dirx = ex * inv_len
-                    diry = ey * inv_len
-                else:
-                    yx = ex + etax
-                    yy = ey + etay
+            qe = 0.25 * length * wv
+            cnt = 0
+            if linear:
+                dirx = ex * inv_len
+                diry = ey * inv_len
+                for t in range(n):
+                    cd = code[k, iy, ix0 + t]
+                    c = c_table[cd]
+                    s = (ex * (ux[jy, jx0 + t] - ux[iy, ix0 + t]) + ey * (uy[jy, jx0 + t] - uy[iy, ix0 + t])) * inv_len * inv_len
+                    brk = s > s0_table[cd]
+                    cnt += brk
+                    f = 0.0 if brk else c * s * wv
+                    fx[iy, ix0 + t] += f * dirx
+                    fy[iy, ix0 + t] += f * diry
+                    if want_energy:
+                        escr[iy, ix0 + t] += 0.0 if brk else qe * c * s * s
+            else:
+                for t in range(n):
+                    cd = code[k, iy, ix0 + t]
+                    c = c_table[cd]
+                    yx = ex + (ux[jy, jx0 + t] - ux[iy, ix0 + t])
+                    yy = ey + (uy[jy, jx0 + t] - uy[iy, ix0 + t])
                     cur = np.sqrt(yx * yx + yy * yy)
                     s = (cur - length) * inv_len
-                    dirx = yx / cur
-                    diry = yy / cur
-                bond_energy = 0.25 * c * s * s * length * wv
-                if s > s0_table[cd]:
-                    code_k[ix] = 0
-                    broken_energy += bond_energy
-                    broken += 1
-                else:
-                    f = c * s * wv
-                    fx[iy, ix] += f * dirx
-                    fy[iy, ix] += f * diry
-                    energy += bond_energy
+                    brk = s > s0_table[cd]
+                    cnt += brk
+                    g = 0.0 if brk else c * s * wv / cur
+                    fx[iy, ix0 + t] += g * yx
+                    fy[iy, ix0 + t] += g * yy
+                    if want_energy:
+                        escr[iy, ix0 + t] += 0.0 if brk else qe * c * s * s
+            if cnt > 0:  # rare: zero the codes of this segment's broken bonds, same stretch bit for bit
+                broken += cnt
+                for t in range(n):
+                    cd = code[k, iy, ix0 + t]
+                    if linear:
+                        s = (ex * (ux[jy, jx0 + t] - ux[iy, ix0 + t]) + ey * (uy[jy, jx0 + t] - uy[iy, ix0 + t])) * inv_len * inv_len
+                    else:
+                        yx = ex + (ux[jy, jx0 + t] - ux[iy, ix0 + t])
+                        yy = ey + (uy[jy, jx0 + t] - uy[iy, ix0 + t])
+                        s = (np.sqrt(yx * yx + yy * yy) - length) * inv_len
+                    if s > s0_table[cd]:
+                        code[k, iy, ix0 + t] = 0
+                        broken_energy += qe * c_table[cd] * s * s
+        energy = 0.0
+        if want_energy:
+            for ix in range(nx):
+                energy += escr[iy, ix]
         row_energy[iy] = energy
         row_broken_energy[iy] = broken_energy
         row_broken_count[iy] = broken
+
+
+def bond_forces(ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len, weight_volume, linear,
+                fx, fy, row_energy, row_broken_energy, row_broken_count):
+    """The original kernel interface: :func:`gather_forces` with energies (allocates its scratch).
+
+    Same arguments as :func:`gather_forces` without ``want_energy`` and ``escr``.
+    """
+    escr = np.empty(fx.shape)
+    gather_forces(ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len, weight_volume, bool(linear),
+                  True, fx, fy, escr, row_energy, row_broken_energy, row_broken_count)

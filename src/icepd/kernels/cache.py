@@ -5,11 +5,17 @@ from __future__ import annotations
 import os
 
 
+def compiled_kernels() -> tuple:
+    """The numba dispatchers with an on-disk cache."""
+    from . import bond_force, integrate
+
+    return (bond_force.pair_forces, bond_force.gather_forces, integrate.kick_drift, integrate.masked_square_sum,
+            integrate.sparse_dot, integrate.adr_measure, integrate.adr_update)
+
+
 def kernels_cached() -> bool:
     """True when every cached kernel has an index file on disk."""
-    from . import bond_force
-
-    for kernel in (bond_force.bond_forces,):
+    for kernel in compiled_kernels():
         cache = getattr(kernel, "_cache", None)
         path = getattr(cache, "_cache_path", None)
         if not path or not os.path.isdir(path):

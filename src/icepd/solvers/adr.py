@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..model import Model
+from ..kernels.integrate import adr_measure, adr_update
 from .forces import ForceField
 from .progress import progress_bar
 
@@ -62,39 +63,41 @@ def fictitious_density(model: Model) -> np.ndarray:
 
 
 def solve_static(model: Model, *, linear: bool = True, tolerance: float = 1e-6, max_iterations: int = 200000,
-                 check_every: int = 20, quiet: bool = False) -> StaticResult:
-    """Relax to static equilibrium under the model's body forces (no bond breaking)."""
+                 check_every: int = 20, quiet: bool = False, precision: str = "float64") -> StaticResult:
+    """Relax to static equilibrium under the model's body forces (no bond breaking).
+
+    Each iteration is one force evaluation and two fused node passes
+    (:func:`adr_measure`: local stiffness sums and residual; :func:`adr_update`).
+    """
     loads = model.loads
     free = loads.free
-    body = np.where(free, loads.body_force, 0.0)
+    body = np.ascontiguousarray(np.where(free, loads.body_force, 0.0))
     b_norm = float(np.linalg.norm(body))
     if b_norm == 0.0:
         raise ValueError("static solve needs a load: add a traction boundary condition ([[bc]] type = 'traction')")
-    lam = fictitious_density(model)
-    field_ = ForceField(model, linear=linear, breaking=False)
+    lam = np.ascontiguousarray(fictitious_density(model))
+    free_u8 = np.ascontiguousarray(free, dtype=np.uint8)
+    field_ = ForceField(model, linear=linear, breaking=False, precision=precision)
     u = np.zeros((2,) + model.lattice.shape)
-    f_old = np.where(free, field_(u).force + body, 0.0)
+    field_.evaluate(u, energy=False)
+    f_old = np.where(free, field_.force + body, 0.0)
     v = np.where(free, 0.5 * f_old / lam, 0.0)
     u += v
+    ny = model.lattice.shape[0]
+    row_num, row_den, row_res = np.zeros(ny), np.zeros(ny), np.zeros(ny)
     history = {"iteration": [], "residual": [], "damping": []}
     residual, converged, it = float("inf"), False, 0
     t0 = time.perf_counter()
     bar = progress_bar(max_iterations, "static (ADR)", quiet)
     for it in range(1, max_iterations + 1):
-        f_new = (field_(u).force + body) * free
-        with np.errstate(divide="ignore", invalid="ignore"):
-            k_local = np.where(v != 0.0, -(f_new - f_old) / (lam * v), 0.0)
-        num = float(np.sum(u * u * k_local))
-        den = float(np.sum(u * u))
+        field_.evaluate(u, energy=False)
+        # f_old becomes F_int + b on the free components (it is what the update uses)
+        num, den, res2 = adr_measure(u, v, field_.force, body, free_u8, lam, f_old, row_num, row_den, row_res)
         damping = 2.0 * np.sqrt(num / den) if num > 0.0 and den > 0.0 else 0.0
-        damping = min(damping, 1.99)
-        v *= 2.0 - damping
-        v += 2.0 * f_new / lam
-        v /= 2.0 + damping
-        u += v
-        f_old = f_new
+        damping = min(float(damping), 1.99)
+        adr_update(u, v, f_old, lam, damping)
         if it % check_every == 0:
-            residual = float(np.linalg.norm(f_old)) / b_norm
+            residual = float(np.sqrt(res2)) / b_norm
             history["iteration"].append(it)
             history["residual"].append(residual)
             history["damping"].append(damping)

@@ -18,7 +18,8 @@ import numpy as np
 from ..bonds import damage
 from ..case import CaseError
 from ..model import Model
-from .forces import ForceField, ForceResult
+from ..kernels.integrate import kick_drift, masked_square_sum, sparse_dot
+from .forces import ForceField
 from .progress import progress_bar
 
 
@@ -72,12 +73,17 @@ def check_time_step(model: Model, dt: float) -> float:
 
 def solve_dynamic(model: Model, *, dt: float, steps: int, linear: bool = False, breaking: bool = True,
                   history_every: int = 10, snapshot_every: int = 0, observers: Sequence[Observer] = (),
-                  quiet: bool = False) -> DynamicResult:
+                  quiet: bool = False, precision: str = "float64") -> DynamicResult:
     """Integrate ``steps`` steps of size ``dt`` (s) from rest (u = 0).
 
     Driven components move at their prescribed velocity from t = 0; held
     components stay at zero.  History is recorded every ``history_every`` steps
     (and at the first and last step); observers add their own entries.
+
+    Each step is one force evaluation (:class:`ForceField`, elastic energy
+    only at history steps) and one fused node pass (:func:`kick_drift`: the
+    closing half kick of this step, then, unless the state is recorded in
+    between, the opening half kick and drift of the next).
     """
     check_time_step(model, dt)
     loads = model.loads
@@ -85,57 +91,73 @@ def solve_dynamic(model: Model, *, dt: float, steps: int, linear: bool = False, 
     driven = loads.driven
     volume = model.lattice.volume
     rho = model.density
+    inv_rho = 1.0 / rho
+    hdt = 0.5 * dt
     shape = (2,) + model.lattice.shape
     u = np.zeros(shape)
     v = np.where(driven, loads.velocity, 0.0)
-    body = np.where(free, loads.body_force, 0.0)
-    field_ = ForceField(model, linear=linear, breaking=breaking)
-    driven_idx = np.flatnonzero(driven)
-    body_idx = np.flatnonzero(body)
-    body_vals = body.ravel()[body_idx]
+    body = np.ascontiguousarray(np.where(free, loads.body_force, 0.0))
+    has_body = bool(np.any(body))
+    free_u8 = np.ascontiguousarray(free, dtype=np.uint8)
+    field_ = ForceField(model, linear=linear, breaking=breaking, precision=precision)
+    driven_idx = np.flatnonzero(driven).astype(np.int64)
+    driven_du = (dt * v.ravel()[driven_idx]).astype(np.float64)  # prescribed: the same every step
+    body_idx = np.flatnonzero(body).astype(np.int64)
+    body_vals = body.ravel()[body_idx].astype(np.float64)
+    row_scratch = np.zeros(shape[1])
+    force_flat = field_.force.reshape(-1)
+    v_flat = v.reshape(-1)
 
-    res = field_(u)
-    acc = np.where(free, (res.force + body) / rho, 0.0)
+    def is_history(step: int) -> bool:
+        return step % history_every == 0 or step == steps
+
+    elastic, broken_energy, broken = field_.evaluate(u, energy=True)
+    power = sparse_dot(force_flat, driven_idx, driven_du)  # f . du of the driven components, this force
     work = 0.0
-    dissipated = res.broken_energy
-    broken_total = res.broken
+    dissipated = broken_energy
+    broken_total = broken
     history: dict[str, list] = {}
     snapshots = []
 
-    def record(step: int, res: ForceResult):
-        kinetic = 0.5 * rho * volume * float(np.sum(np.where(free, v * v, 0.0)))
-        state = DynamicState(step, step * dt, u, v, res.force, res.elastic_energy, kinetic, work, dissipated, broken_total)
-        row = {"step": step, "time": state.time, "kinetic_energy": kinetic, "elastic_energy": res.elastic_energy,
+    def record(step: int, elastic: float):
+        kinetic = 0.5 * rho * volume * masked_square_sum(v, free_u8, row_scratch)
+        state = DynamicState(step, step * dt, u, v, field_.force, elastic, kinetic, work, dissipated, broken_total)
+        row = {"step": step, "time": state.time, "kinetic_energy": kinetic, "elastic_energy": elastic,
                "external_work": work, "dissipated_energy": dissipated, "broken_bonds": broken_total}
         for obs in observers:
             row.update(obs(model, state))
         for key, value in row.items():
             history.setdefault(key, []).append(value)
 
-    record(0, res)
+    record(0, elastic)
     t0 = time.perf_counter()
     bar = progress_bar(steps, "dynamic", quiet)
+    # opening half kick and drift of step 1
+    kick_drift(u, v, field_.force, body, free_u8, has_body, inv_rho, hdt, dt, 1, True)
     for step in range(1, steps + 1):
-        v += 0.5 * dt * acc
-        du = dt * v
-        u += du
-        du_flat = du.ravel()
-        power_old = float(np.dot(res.force.ravel()[driven_idx], du_flat[driven_idx]))
-        work += volume * float(np.dot(body_vals, du_flat[body_idx]))
-        res = field_(u)
-        power_new = float(np.dot(res.force.ravel()[driven_idx], du_flat[driven_idx]))
-        work -= 0.5 * volume * (power_old + power_new)
-        dissipated += res.broken_energy
-        broken_total += res.broken
-        np.add(res.force, body, out=acc)
-        acc *= free / rho
-        v += 0.5 * dt * acc
-        if step % history_every == 0 or step == steps:
-            record(step, res)
-            bar.update(step - bar.n)
-        if snapshot_every and step % snapshot_every == 0:
-            snapshots.append({"step": step, "time": step * dt, "u": u.copy(), "v": v.copy(),
-                              "damage": damage(model.lattice, model.bonds)})
+        # u, v now hold u_n and v_{n-1/2}; du = dt v_{n-1/2}
+        if has_body:
+            work += volume * sparse_dot(v_flat, body_idx, body_vals) * dt
+        power_old = power
+        want = is_history(step)
+        elastic, broken_energy, broken = field_.evaluate(u, energy=want)
+        power = sparse_dot(force_flat, driven_idx, driven_du)
+        work -= 0.5 * volume * (power_old + power)
+        dissipated += broken_energy
+        broken_total += broken
+        snap = bool(snapshot_every) and step % snapshot_every == 0
+        if want or snap or step == steps:
+            kick_drift(u, v, field_.force, body, free_u8, has_body, inv_rho, hdt, dt, 1, False)
+            if want:
+                record(step, elastic)
+                bar.update(step - bar.n)
+            if snap:
+                snapshots.append({"step": step, "time": step * dt, "u": u.copy(), "v": v.copy(),
+                                  "damage": damage(model.lattice, model.bonds)})
+            if step < steps:
+                kick_drift(u, v, field_.force, body, free_u8, has_body, inv_rho, hdt, dt, 1, True)
+        else:
+            kick_drift(u, v, field_.force, body, free_u8, has_body, inv_rho, hdt, dt, 2, True)
     bar.close()
     wall = time.perf_counter() - t0
     hist = {k: np.asarray(vals) for k, vals in history.items()}

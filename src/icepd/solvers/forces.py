@@ -2,12 +2,16 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from ..kernels import bond_forces
+from ..kernels.bond_force import BLOCK, gather_forces, half_stencil, pair_forces
+from ..lattice import neighbour_view
 from ..model import Model
+
+PRECISIONS = ("float64",)
 
 
 @dataclass
@@ -16,9 +20,21 @@ class ForceResult:
     buffer (N/m^3), valid until the next call."""
 
     force: np.ndarray
-    elastic_energy: float  # J, intact bonds after this call
+    elastic_energy: float  # J, intact bonds after this call (nan when not asked for)
     broken_energy: float   # J, stored in the bonds broken in this call
     broken: int            # bonds (pairs) broken in this call
+
+
+def codes_symmetric(code: np.ndarray, stencil) -> bool:
+    """True when both stored copies of every bond carry the same class code."""
+    for k in range(stencil.size):
+        kk = int(stencil.opposite[k])
+        if kk <= k:
+            continue
+        src, twin = neighbour_view(code[kk], int(stencil.di[k]), int(stencil.dj[k]))
+        if not np.array_equal(code[k][src], twin):
+            return False
+    return True
 
 
 class ForceField:
@@ -26,40 +42,71 @@ class ForceField:
 
     ``linear`` selects linearised kinematics; ``breaking=False`` uses an
     infinite critical stretch for every bond (the model's bond state is then
-    never changed).
+    never changed).  The pair kernel (each bond pair once) is used when the
+    two copies of every bond agree, the gather kernel otherwise
+    (``self.kernel`` says which).
     """
 
-    def __init__(self, model: Model, linear: bool, breaking: bool):
+    def __init__(self, model: Model, linear: bool, breaking: bool, precision: str = "float64"):
+        if precision not in PRECISIONS:
+            raise ValueError(f"precision must be one of {PRECISIONS}, got {precision!r}")
         lat = model.lattice
         st = lat.stencil
         self.model = model
         self.linear = bool(linear)
+        self.precision = precision
         self.code = model.bonds.code
         self.c_table = np.ascontiguousarray(model.bonds.c_table, dtype=np.float64)
         s0 = model.bonds.s0_table if breaking else np.full_like(model.bonds.s0_table, np.inf)
         self.s0_table = np.ascontiguousarray(s0, dtype=np.float64)
         self.di = np.ascontiguousarray(st.di, dtype=np.int64)
         self.dj = np.ascontiguousarray(st.dj, dtype=np.int64)
-        self.xi_x = st.di * lat.dx
-        self.xi_y = st.dj * lat.dx
-        self.xi_len = np.ascontiguousarray(st.length)
-        self.weight_volume = st.weight * lat.volume
+        self.xi_x = np.ascontiguousarray(st.di * lat.dx, dtype=np.float64)
+        self.xi_y = np.ascontiguousarray(st.dj * lat.dx, dtype=np.float64)
+        self.xi_len = np.ascontiguousarray(st.length, dtype=np.float64)
+        self.weight_volume = np.ascontiguousarray(st.weight * lat.volume, dtype=np.float64)
+        self.half = half_stencil(st.di, st.dj)
+        self.opposite = np.ascontiguousarray(st.opposite, dtype=np.int64)
         self.volume = lat.volume
         ny, nx = lat.shape
+        pairwise = int(np.abs(st.dj).max(initial=0)) <= BLOCK and codes_symmetric(self.code, st)
+        self.kernel = "pair" if pairwise else "gather"
         self.force = np.zeros((2, ny, nx))
+        self._escr = np.zeros((ny, nx))
+        self._tx = np.zeros((ny, nx)) if pairwise else None
+        self._ty = np.zeros((ny, nx)) if pairwise else None
         self._row_energy = np.zeros(ny)
         self._row_broken_energy = np.zeros(ny)
         self._row_broken = np.zeros(ny, dtype=np.int64)
         self.bond_updates = model.bonds.directed_count
 
-    def __call__(self, u: np.ndarray) -> ForceResult:
+    def nbytes(self) -> int:
+        """Bytes of the field's own work arrays."""
+        arrays = (self.force, self._escr, self._tx, self._ty, self._row_energy, self._row_broken_energy, self._row_broken)
+        return sum(a.nbytes for a in arrays if a is not None)
+
+    def evaluate(self, u: np.ndarray, energy: bool = True) -> tuple[float, float, int]:
+        """Fill ``self.force`` for displacements ``u`` (2, NY, NX) (m); break bonds.
+
+        Returns (elastic energy J or nan without ``energy``, energy of the bonds
+        broken in this call J, pairs broken in this call).
+        """
+        fx, fy = self.force[0], self.force[1]
+        if self.kernel == "pair":
+            pair_forces(u[0], u[1], self.code, self.c_table, self.s0_table, self.di, self.dj, self.xi_x, self.xi_y,
+                        self.xi_len, self.weight_volume, self.half, self.opposite, self.linear, bool(energy),
+                        fx, fy, self._escr, self._tx, self._ty, self._row_energy, self._row_broken_energy,
+                        self._row_broken)
+        else:
+            gather_forces(u[0], u[1], self.code, self.c_table, self.s0_table, self.di, self.dj, self.xi_x, self.xi_y,
+                          self.xi_len, self.weight_volume, self.linear, bool(energy), fx, fy, self._escr,
+                          self._row_energy, self._row_broken_energy, self._row_broken)
+        broken = int(self._row_broken.sum()) // 2
+        broken_energy = float(self._row_broken_energy.sum()) * self.volume if broken else 0.0
+        elastic = float(self._row_energy.sum()) * self.volume if energy else math.nan
+        return elastic, broken_energy, broken
+
+    def __call__(self, u: np.ndarray, energy: bool = True) -> ForceResult:
         """Force density for displacements ``u`` (2, NY, NX) (m)."""
-        bond_forces(u[0], u[1], self.code, self.c_table, self.s0_table, self.di, self.dj,
-                    self.xi_x, self.xi_y, self.xi_len, self.weight_volume, self.linear,
-                    self.force[0], self.force[1], self._row_energy, self._row_broken_energy, self._row_broken)
-        return ForceResult(
-            force=self.force,
-            elastic_energy=float(self._row_energy.sum()) * self.volume,
-            broken_energy=float(self._row_broken_energy.sum()) * self.volume,
-            broken=int(self._row_broken.sum()) // 2,
-        )
+        elastic, broken_energy, broken = self.evaluate(u, energy)
+        return ForceResult(force=self.force, elastic_energy=elastic, broken_energy=broken_energy, broken=broken)
