@@ -253,8 +253,7 @@ def pair_forces(ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_
     ends), ``row_broken_count[iy]`` twice the pairs it broke; the totals equal
     those of :func:`gather_forces`.  The largest |dj| must be <= :data:`BLOCK`.
     """
-    ny = ux.shape[0]
-    nblocks = (ny + BLOCK - 1) // BLOCK
+    nblocks = (ux.shape[0] + BLOCK - 1) // BLOCK
     for p in prange((nblocks + 1) // 2):
         _pair_block(2 * p, True, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len, weight_volume,
                     half, opposite, linear, want_energy, fx, fy, escr, tx, ty, row_energy, row_broken_energy,
@@ -265,8 +264,87 @@ def pair_forces(ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_
                     row_broken_count)
 
 
+
 # ---------------------------------------------------------------------------
 # gather kernel (every directed bond)
+
+
+@njit(inline="always", boundscheck=False)
+def _gather_row(iy, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len, weight_volume, linear,
+                want_energy, fx, fy, escr, row_energy, row_broken_energy, row_broken_count):
+    n_off = code.shape[0]
+    ny = ux.shape[0]
+    nx = ux.shape[1]
+    for ix in range(nx):
+        fx[iy, ix] = 0.0
+        fy[iy, ix] = 0.0
+        escr[iy, ix] = 0.0
+    broken = 0
+    broken_energy = 0.0
+    for k in range(n_off):
+        di = off_di[k]
+        jy = iy + off_dj[k]
+        if jy < 0 or jy >= ny:
+            continue
+        ix0 = max(0, -di)
+        jx0 = max(0, di)
+        n = min(nx, nx - di) - ix0
+        ex = xi_x[k]
+        ey = xi_y[k]
+        length = xi_len[k]
+        inv_len = 1.0 / length
+        wv = weight_volume[k]
+        qe = 0.25 * length * wv
+        cnt = 0
+        if linear:
+            dirx = ex * inv_len
+            diry = ey * inv_len
+            for t in range(n):
+                cd = code[k, iy, ix0 + t]
+                c = c_table[cd]
+                s = (ex * (ux[jy, jx0 + t] - ux[iy, ix0 + t]) + ey * (uy[jy, jx0 + t] - uy[iy, ix0 + t])) * inv_len * inv_len
+                brk = s > s0_table[cd]
+                cnt += brk
+                f = 0.0 if brk else c * s * wv
+                fx[iy, ix0 + t] += f * dirx
+                fy[iy, ix0 + t] += f * diry
+                if want_energy:
+                    escr[iy, ix0 + t] += 0.0 if brk else qe * c * s * s
+        else:
+            for t in range(n):
+                cd = code[k, iy, ix0 + t]
+                c = c_table[cd]
+                yx = ex + (ux[jy, jx0 + t] - ux[iy, ix0 + t])
+                yy = ey + (uy[jy, jx0 + t] - uy[iy, ix0 + t])
+                cur = np.sqrt(yx * yx + yy * yy)
+                s = (cur - length) * inv_len
+                brk = s > s0_table[cd]
+                cnt += brk
+                g = 0.0 if brk else c * s * wv / cur
+                fx[iy, ix0 + t] += g * yx
+                fy[iy, ix0 + t] += g * yy
+                if want_energy:
+                    escr[iy, ix0 + t] += 0.0 if brk else qe * c * s * s
+        if cnt > 0:  # rare: zero the codes of this segment's broken bonds, same stretch bit for bit
+            broken += cnt
+            for t in range(n):
+                cd = code[k, iy, ix0 + t]
+                if linear:
+                    s = (ex * (ux[jy, jx0 + t] - ux[iy, ix0 + t]) + ey * (uy[jy, jx0 + t] - uy[iy, ix0 + t])) * inv_len * inv_len
+                else:
+                    yx = ex + (ux[jy, jx0 + t] - ux[iy, ix0 + t])
+                    yy = ey + (uy[jy, jx0 + t] - uy[iy, ix0 + t])
+                    s = (np.sqrt(yx * yx + yy * yy) - length) * inv_len
+                if s > s0_table[cd]:
+                    code[k, iy, ix0 + t] = 0
+                    broken_energy += qe * c_table[cd] * s * s
+    energy = 0.0
+    if want_energy:
+        for ix in range(nx):
+            energy += escr[iy, ix]
+    row_energy[iy] = energy
+    row_broken_energy[iy] = broken_energy
+    row_broken_count[iy] = broken
 
 
 @njit(parallel=True, cache=True, boundscheck=False)
@@ -288,80 +366,10 @@ def gather_forces(ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, x
         row_energy, row_broken_energy: (NY,) output, sum of 1/4 c s^2 |xi| w (J/m^3)
         row_broken_count: (NY,) output, directed bonds broken in this call
     """
-    n_off = code.shape[0]
-    ny = ux.shape[0]
-    nx = ux.shape[1]
-    for iy in prange(ny):
-        for ix in range(nx):
-            fx[iy, ix] = 0.0
-            fy[iy, ix] = 0.0
-            escr[iy, ix] = 0.0
-        broken = 0
-        broken_energy = 0.0
-        for k in range(n_off):
-            di = off_di[k]
-            jy = iy + off_dj[k]
-            if jy < 0 or jy >= ny:
-                continue
-            ix0 = max(0, -di)
-            jx0 = max(0, di)
-            n = min(nx, nx - di) - ix0
-            ex = xi_x[k]
-            ey = xi_y[k]
-            length = xi_len[k]
-            inv_len = 1.0 / length
-            wv = weight_volume[k]
-            qe = 0.25 * length * wv
-            cnt = 0
-            if linear:
-                dirx = ex * inv_len
-                diry = ey * inv_len
-                for t in range(n):
-                    cd = code[k, iy, ix0 + t]
-                    c = c_table[cd]
-                    s = (ex * (ux[jy, jx0 + t] - ux[iy, ix0 + t]) + ey * (uy[jy, jx0 + t] - uy[iy, ix0 + t])) * inv_len * inv_len
-                    brk = s > s0_table[cd]
-                    cnt += brk
-                    f = 0.0 if brk else c * s * wv
-                    fx[iy, ix0 + t] += f * dirx
-                    fy[iy, ix0 + t] += f * diry
-                    if want_energy:
-                        escr[iy, ix0 + t] += 0.0 if brk else qe * c * s * s
-            else:
-                for t in range(n):
-                    cd = code[k, iy, ix0 + t]
-                    c = c_table[cd]
-                    yx = ex + (ux[jy, jx0 + t] - ux[iy, ix0 + t])
-                    yy = ey + (uy[jy, jx0 + t] - uy[iy, ix0 + t])
-                    cur = np.sqrt(yx * yx + yy * yy)
-                    s = (cur - length) * inv_len
-                    brk = s > s0_table[cd]
-                    cnt += brk
-                    g = 0.0 if brk else c * s * wv / cur
-                    fx[iy, ix0 + t] += g * yx
-                    fy[iy, ix0 + t] += g * yy
-                    if want_energy:
-                        escr[iy, ix0 + t] += 0.0 if brk else qe * c * s * s
-            if cnt > 0:  # rare: zero the codes of this segment's broken bonds, same stretch bit for bit
-                broken += cnt
-                for t in range(n):
-                    cd = code[k, iy, ix0 + t]
-                    if linear:
-                        s = (ex * (ux[jy, jx0 + t] - ux[iy, ix0 + t]) + ey * (uy[jy, jx0 + t] - uy[iy, ix0 + t])) * inv_len * inv_len
-                    else:
-                        yx = ex + (ux[jy, jx0 + t] - ux[iy, ix0 + t])
-                        yy = ey + (uy[jy, jx0 + t] - uy[iy, ix0 + t])
-                        s = (np.sqrt(yx * yx + yy * yy) - length) * inv_len
-                    if s > s0_table[cd]:
-                        code[k, iy, ix0 + t] = 0
-                        broken_energy += qe * c_table[cd] * s * s
-        energy = 0.0
-        if want_energy:
-            for ix in range(nx):
-                energy += escr[iy, ix]
-        row_energy[iy] = energy
-        row_broken_energy[iy] = broken_energy
-        row_broken_count[iy] = broken
+    for iy in prange(ux.shape[0]):
+        _gather_row(iy, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len, weight_volume, linear,
+                    want_energy, fx, fy, escr, row_energy, row_broken_energy, row_broken_count)
+
 
 
 def bond_forces(ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len, weight_volume, linear,

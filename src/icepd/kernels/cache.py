@@ -7,10 +7,9 @@ import os
 
 def compiled_kernels() -> tuple:
     """The numba dispatchers with an on-disk cache."""
-    from . import bond_force, integrate
+    from .dispatch import all_kernels
 
-    return (bond_force.pair_forces, bond_force.gather_forces, integrate.kick_drift, integrate.masked_square_sum,
-            integrate.sparse_dot, integrate.adr_measure, integrate.adr_update)
+    return all_kernels()
 
 
 def kernels_cached() -> bool:

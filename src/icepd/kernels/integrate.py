@@ -3,13 +3,47 @@
 Arrays ``u, v, f, body, lam, f_old`` are (2, NY, NX) float64; ``free`` is a
 (2, NY, NX) uint8 (1 = component integrated by the equation of motion).
 Sums are formed per row and reduced in row order, so every result is the
-same bit for bit whatever the number of threads.
+same bit for bit whatever the number of threads.  Small grids run them on one thread
+(:func:`icepd.kernels.dispatch.threads`).
 """
 
 from __future__ import annotations
 
-import numpy as np
 from numba import njit, prange
+
+# Row sums may be vectorised (reassociated within a row): a fixed order for a
+# given build, so still reproducible; never changes more than round-off.
+_SUM_MATH = {"reassoc"}
+
+
+@njit(inline="always", boundscheck=False)
+def _kick_drift_row(iy, u, v, f, body, free, has_body, inv_rho, hdt, dt, kicks, drift):
+    nx = u.shape[2]
+    for c in range(u.shape[0]):
+        if has_body:
+            for ix in range(nx):
+                a = (f[c, iy, ix] + body[c, iy, ix]) * inv_rho
+                a = a if free[c, iy, ix] != 0 else 0.0
+                vv = v[c, iy, ix]
+                if kicks >= 1:
+                    vv = vv + hdt * a
+                if kicks >= 2:
+                    vv = vv + hdt * a
+                v[c, iy, ix] = vv
+                if drift:
+                    u[c, iy, ix] += dt * vv
+        else:
+            for ix in range(nx):
+                a = f[c, iy, ix] * inv_rho
+                a = a if free[c, iy, ix] != 0 else 0.0
+                vv = v[c, iy, ix]
+                if kicks >= 1:
+                    vv = vv + hdt * a
+                if kicks >= 2:
+                    vv = vv + hdt * a
+                v[c, iy, ix] = vv
+                if drift:
+                    u[c, iy, ix] += dt * vv
 
 
 @njit(parallel=True, cache=True, boundscheck=False)
@@ -20,50 +54,32 @@ def kick_drift(u, v, f, body, free, has_body, inv_rho, hdt, dt, kicks, drift):
     ``u += dt v``.  Two kicks and a drift are the end of one step and the
     start of the next (same force); ``body`` is read only with ``has_body``.
     """
-    nc, ny, nx = u.shape
-    for iy in prange(ny):
-        for c in range(nc):
-            if has_body:
-                for ix in range(nx):
-                    a = (f[c, iy, ix] + body[c, iy, ix]) * inv_rho
-                    a = a if free[c, iy, ix] != 0 else 0.0
-                    vv = v[c, iy, ix]
-                    if kicks >= 1:
-                        vv = vv + hdt * a
-                    if kicks >= 2:
-                        vv = vv + hdt * a
-                    v[c, iy, ix] = vv
-                    if drift:
-                        u[c, iy, ix] += dt * vv
-            else:
-                for ix in range(nx):
-                    a = f[c, iy, ix] * inv_rho
-                    a = a if free[c, iy, ix] != 0 else 0.0
-                    vv = v[c, iy, ix]
-                    if kicks >= 1:
-                        vv = vv + hdt * a
-                    if kicks >= 2:
-                        vv = vv + hdt * a
-                    v[c, iy, ix] = vv
-                    if drift:
-                        u[c, iy, ix] += dt * vv
+    for iy in prange(u.shape[1]):
+        _kick_drift_row(iy, u, v, f, body, free, has_body, inv_rho, hdt, dt, kicks, drift)
 
 
-@njit(parallel=True, cache=True, boundscheck=False)
+
+@njit(inline="always", boundscheck=False)
+def _square_row(iy, v, free, row_sum):
+    s = 0.0
+    for c in range(v.shape[0]):
+        for ix in range(v.shape[2]):
+            x = v[c, iy, ix]
+            s += x * x if free[c, iy, ix] != 0 else 0.0
+    row_sum[iy] = s
+
+
+@njit(parallel=True, cache=True, boundscheck=False, fastmath=_SUM_MATH)
 def masked_square_sum(v, free, row_sum):
     """``sum free v^2`` over all components, per row into ``row_sum`` (NY,), then in row order."""
-    nc, ny, nx = v.shape
+    ny = v.shape[1]
     for iy in prange(ny):
-        s = 0.0
-        for c in range(nc):
-            for ix in range(nx):
-                x = v[c, iy, ix]
-                s += x * x if free[c, iy, ix] != 0 else 0.0
-        row_sum[iy] = s
+        _square_row(iy, v, free, row_sum)
     total = 0.0
     for iy in range(ny):
         total += row_sum[iy]
     return total
+
 
 
 @njit(cache=True, boundscheck=False)
@@ -75,7 +91,39 @@ def sparse_dot(flat, index, values):
     return s
 
 
-@njit(parallel=True, cache=True, boundscheck=False)
+@njit(inline="always", boundscheck=False)
+def _adr_measure_row(iy, u, v, f, body, free, lam, f_old, row_num, row_den, row_res):
+    num = 0.0
+    den = 0.0
+    res = 0.0
+    for c in range(u.shape[0]):
+        for ix in range(u.shape[2]):
+            fn = (f[c, iy, ix] + body[c, iy, ix]) if free[c, iy, ix] != 0 else 0.0
+            vv = v[c, iy, ix]
+            k = -(fn - f_old[c, iy, ix]) / (lam[c, iy, ix] * vv) if vv != 0.0 else 0.0
+            uu = u[c, iy, ix] * u[c, iy, ix]
+            num += uu * k
+            den += uu
+            res += fn * fn
+            f_old[c, iy, ix] = fn
+    row_num[iy] = num
+    row_den[iy] = den
+    row_res[iy] = res
+
+
+@njit(cache=True, boundscheck=False)
+def _row_totals(row_num, row_den, row_res):
+    tn = 0.0
+    td = 0.0
+    tr = 0.0
+    for iy in range(row_num.shape[0]):
+        tn += row_num[iy]
+        td += row_den[iy]
+        tr += row_res[iy]
+    return tn, td, tr
+
+
+@njit(parallel=True, cache=True, boundscheck=False, fastmath=_SUM_MATH)
 def adr_measure(u, v, f, body, free, lam, f_old, row_num, row_den, row_res):
     """First ADR pass over the nodes, after a force evaluation ``f``.
 
@@ -83,43 +131,25 @@ def adr_measure(u, v, f, body, free, lam, f_old, row_num, row_den, row_res):
     (lam v)`` (0 where v = 0); per row ``sum u^2 k``, ``sum u^2`` and
     ``sum f_new^2``; then ``f_old = f_new``.  Returns the three totals.
     """
-    nc, ny, nx = u.shape
-    for iy in prange(ny):
-        num = 0.0
-        den = 0.0
-        res = 0.0
-        for c in range(nc):
-            for ix in range(nx):
-                fn = (f[c, iy, ix] + body[c, iy, ix]) if free[c, iy, ix] != 0 else 0.0
-                vv = v[c, iy, ix]
-                k = -(fn - f_old[c, iy, ix]) / (lam[c, iy, ix] * vv) if vv != 0.0 else 0.0
-                uu = u[c, iy, ix] * u[c, iy, ix]
-                num += uu * k
-                den += uu
-                res += fn * fn
-                f_old[c, iy, ix] = fn
-        row_num[iy] = num
-        row_den[iy] = den
-        row_res[iy] = res
-    tn = 0.0
-    td = 0.0
-    tr = 0.0
-    for iy in range(ny):
-        tn += row_num[iy]
-        td += row_den[iy]
-        tr += row_res[iy]
-    return tn, td, tr
+    for iy in prange(u.shape[1]):
+        _adr_measure_row(iy, u, v, f, body, free, lam, f_old, row_num, row_den, row_res)
+    return _row_totals(row_num, row_den, row_res)
+
+
+
+@njit(inline="always", boundscheck=False)
+def _adr_update_row(iy, u, v, f_new, lam, a, b):
+    for c in range(u.shape[0]):
+        for ix in range(u.shape[2]):
+            vv = (v[c, iy, ix] * a + 2.0 * f_new[c, iy, ix] / lam[c, iy, ix]) / b
+            v[c, iy, ix] = vv
+            u[c, iy, ix] += vv
 
 
 @njit(parallel=True, cache=True, boundscheck=False)
 def adr_update(u, v, f_new, lam, damping):
     """Second ADR pass: ``v = ((2 - c) v + 2 f_new / lam) / (2 + c)``, ``u += v``."""
-    nc, ny, nx = u.shape
     a = 2.0 - damping
     b = 2.0 + damping
-    for iy in prange(ny):
-        for c in range(nc):
-            for ix in range(nx):
-                vv = (v[c, iy, ix] * a + 2.0 * f_new[c, iy, ix] / lam[c, iy, ix]) / b
-                v[c, iy, ix] = vv
-                u[c, iy, ix] += vv
+    for iy in prange(u.shape[1]):
+        _adr_update_row(iy, u, v, f_new, lam, a, b)

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..model import Model
+from ..kernels import numba_threads
 from ..kernels.integrate import adr_measure, adr_update
 from .forces import ForceField
 from .progress import progress_bar
@@ -89,24 +90,25 @@ def solve_static(model: Model, *, linear: bool = True, tolerance: float = 1e-6, 
     residual, converged, it = float("inf"), False, 0
     t0 = time.perf_counter()
     bar = progress_bar(max_iterations, "static (ADR)", quiet)
-    for it in range(1, max_iterations + 1):
-        field_.evaluate(u, energy=False)
-        # f_old becomes F_int + b on the free components (it is what the update uses)
-        num, den, res2 = adr_measure(u, v, field_.force, body, free_u8, lam, f_old, row_num, row_den, row_res)
-        damping = 2.0 * np.sqrt(num / den) if num > 0.0 and den > 0.0 else 0.0
-        damping = min(float(damping), 1.99)
-        adr_update(u, v, f_old, lam, damping)
-        if it % check_every == 0:
-            residual = float(np.sqrt(res2)) / b_norm
-            history["iteration"].append(it)
-            history["residual"].append(residual)
-            history["damping"].append(damping)
-            bar.update(check_every)
-            bar.set_postfix(residual=f"{residual:.2e}", refresh=False)
-            if residual < tolerance:
-                converged = True
-                break
-    bar.close()
+    with numba_threads(field_.threads):  # node passes as the force kernel
+        for it in range(1, max_iterations + 1):
+            field_.evaluate(u, energy=False)
+            # f_old becomes F_int + b on the free components (it is what the update uses)
+            num, den, res2 = adr_measure(u, v, field_.force, body, free_u8, lam, f_old, row_num, row_den, row_res)
+            damping = 2.0 * np.sqrt(num / den) if num > 0.0 and den > 0.0 else 0.0
+            damping = min(float(damping), 1.99)
+            adr_update(u, v, f_old, lam, damping)
+            if it % check_every == 0:
+                residual = float(np.sqrt(res2)) / b_norm
+                history["iteration"].append(it)
+                history["residual"].append(residual)
+                history["damping"].append(damping)
+                bar.update(check_every)
+                bar.set_postfix(residual=f"{residual:.2e}", refresh=False)
+                if residual < tolerance:
+                    converged = True
+                    break
+        bar.close()
     wall = time.perf_counter() - t0
     rate = field_.bond_updates * it / wall if wall > 0 else float("nan")
     return StaticResult(u=u, converged=converged, iterations=it, residual=residual,

@@ -18,6 +18,7 @@ import numpy as np
 from ..bonds import damage
 from ..case import CaseError
 from ..model import Model
+from ..kernels import numba_threads
 from ..kernels.integrate import kick_drift, masked_square_sum, sparse_dot
 from .forces import ForceField
 from .progress import progress_bar
@@ -129,36 +130,37 @@ def solve_dynamic(model: Model, *, dt: float, steps: int, linear: bool = False, 
         for key, value in row.items():
             history.setdefault(key, []).append(value)
 
-    record(0, elastic)
-    t0 = time.perf_counter()
-    bar = progress_bar(steps, "dynamic", quiet)
-    # opening half kick and drift of step 1
-    kick_drift(u, v, field_.force, body, free_u8, has_body, inv_rho, hdt, dt, 1, True)
-    for step in range(1, steps + 1):
-        # u, v now hold u_n and v_{n-1/2}; du = dt v_{n-1/2}
-        if has_body:
-            work += volume * sparse_dot(v_flat, body_idx, body_vals) * dt
-        power_old = power
-        want = is_history(step)
-        elastic, broken_energy, broken = field_.evaluate(u, energy=want)
-        power = sparse_dot(force_flat, driven_idx, driven_du)
-        work -= 0.5 * volume * (power_old + power)
-        dissipated += broken_energy
-        broken_total += broken
-        snap = bool(snapshot_every) and step % snapshot_every == 0
-        if want or snap or step == steps:
-            kick_drift(u, v, field_.force, body, free_u8, has_body, inv_rho, hdt, dt, 1, False)
-            if want:
-                record(step, elastic)
-                bar.update(step - bar.n)
-            if snap:
-                snapshots.append({"step": step, "time": step * dt, "u": u.copy(), "v": v.copy(),
-                                  "damage": damage(model.lattice, model.bonds)})
-            if step < steps:
-                kick_drift(u, v, field_.force, body, free_u8, has_body, inv_rho, hdt, dt, 1, True)
-        else:
-            kick_drift(u, v, field_.force, body, free_u8, has_body, inv_rho, hdt, dt, 2, True)
-    bar.close()
+    with numba_threads(field_.threads):  # node passes as the force kernel
+        record(0, elastic)
+        t0 = time.perf_counter()
+        bar = progress_bar(steps, "dynamic", quiet)
+        # opening half kick and drift of step 1
+        kick_drift(u, v, field_.force, body, free_u8, has_body, inv_rho, hdt, dt, 1, True)
+        for step in range(1, steps + 1):
+            # u, v now hold u_n and v_{n-1/2}; du = dt v_{n-1/2}
+            if has_body:
+                work += volume * sparse_dot(v_flat, body_idx, body_vals) * dt
+            power_old = power
+            want = is_history(step)
+            elastic, broken_energy, broken = field_.evaluate(u, energy=want)
+            power = sparse_dot(force_flat, driven_idx, driven_du)
+            work -= 0.5 * volume * (power_old + power)
+            dissipated += broken_energy
+            broken_total += broken
+            snap = bool(snapshot_every) and step % snapshot_every == 0
+            if want or snap or step == steps:
+                kick_drift(u, v, field_.force, body, free_u8, has_body, inv_rho, hdt, dt, 1, False)
+                if want:
+                    record(step, elastic)
+                    bar.update(step - bar.n)
+                if snap:
+                    snapshots.append({"step": step, "time": step * dt, "u": u.copy(), "v": v.copy(),
+                                      "damage": damage(model.lattice, model.bonds)})
+                if step < steps:
+                    kick_drift(u, v, field_.force, body, free_u8, has_body, inv_rho, hdt, dt, 1, True)
+            else:
+                kick_drift(u, v, field_.force, body, free_u8, has_body, inv_rho, hdt, dt, 2, True)
+        bar.close()
     wall = time.perf_counter() - t0
     hist = {k: np.asarray(vals) for k, vals in history.items()}
     rate = field_.bond_updates * steps / wall if wall > 0 else float("nan")

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..kernels import numba_threads, threads_for
 from ..kernels.bond_force import BLOCK, gather_forces, half_stencil, pair_forces
 from ..lattice import neighbour_view
 from ..model import Model
@@ -44,10 +45,14 @@ class ForceField:
     infinite critical stretch for every bond (the model's bond state is then
     never changed).  The pair kernel (each bond pair once) is used when the
     two copies of every bond agree, the gather kernel otherwise
-    (``self.kernel`` says which).
+    (``self.kernel`` says which).  ``threads`` (default: by problem size,
+    :func:`~icepd.kernels.threads_for`) is the number of numba threads its
+    calls use (``self.threads``; the solvers run their node passes under the
+    same setting); results are the same bit for bit for any number.
     """
 
-    def __init__(self, model: Model, linear: bool, breaking: bool, precision: str = "float64"):
+    def __init__(self, model: Model, linear: bool, breaking: bool, precision: str = "float64",
+                 threads: int | None = None):
         if precision not in PRECISIONS:
             raise ValueError(f"precision must be one of {PRECISIONS}, got {precision!r}")
         lat = model.lattice
@@ -79,6 +84,7 @@ class ForceField:
         self._row_broken_energy = np.zeros(ny)
         self._row_broken = np.zeros(ny, dtype=np.int64)
         self.bond_updates = model.bonds.directed_count
+        self.threads = threads_for(self.bond_updates) if threads is None else int(threads)
 
     def nbytes(self) -> int:
         """Bytes of the field's own work arrays."""
@@ -91,20 +97,25 @@ class ForceField:
         Returns (elastic energy J or nan without ``energy``, energy of the bonds
         broken in this call J, pairs broken in this call).
         """
-        fx, fy = self.force[0], self.force[1]
-        if self.kernel == "pair":
-            pair_forces(u[0], u[1], self.code, self.c_table, self.s0_table, self.di, self.dj, self.xi_x, self.xi_y,
-                        self.xi_len, self.weight_volume, self.half, self.opposite, self.linear, bool(energy),
-                        fx, fy, self._escr, self._tx, self._ty, self._row_energy, self._row_broken_energy,
-                        self._row_broken)
-        else:
-            gather_forces(u[0], u[1], self.code, self.c_table, self.s0_table, self.di, self.dj, self.xi_x, self.xi_y,
-                          self.xi_len, self.weight_volume, self.linear, bool(energy), fx, fy, self._escr,
-                          self._row_energy, self._row_broken_energy, self._row_broken)
+        with numba_threads(self.threads):
+            self._kernel(u, energy)
         broken = int(self._row_broken.sum()) // 2
         broken_energy = float(self._row_broken_energy.sum()) * self.volume if broken else 0.0
         elastic = float(self._row_energy.sum()) * self.volume if energy else math.nan
         return elastic, broken_energy, broken
+
+    def _kernel(self, u: np.ndarray, energy: bool) -> None:
+        fx, fy = self.force[0], self.force[1]
+        if self.kernel == "pair":
+            pair_forces(
+                u[0], u[1], self.code, self.c_table, self.s0_table, self.di, self.dj, self.xi_x, self.xi_y,
+                self.xi_len, self.weight_volume, self.half, self.opposite, self.linear, bool(energy),
+                fx, fy, self._escr, self._tx, self._ty, self._row_energy, self._row_broken_energy, self._row_broken)
+        else:
+            gather_forces(
+                u[0], u[1], self.code, self.c_table, self.s0_table, self.di, self.dj, self.xi_x, self.xi_y,
+                self.xi_len, self.weight_volume, self.linear, bool(energy), fx, fy, self._escr,
+                self._row_energy, self._row_broken_energy, self._row_broken)
 
     def __call__(self, u: np.ndarray, energy: bool = True) -> ForceResult:
         """Force density for displacements ``u`` (2, NY, NX) (m)."""
