@@ -205,8 +205,16 @@ def assign_bonds(lattice: Lattice, law: BondLaw, cut: np.ndarray, no_fail: np.nd
 def compress(c: np.ndarray, s0: np.ndarray, kind: np.ndarray, geometric: np.ndarray, cut: np.ndarray) -> BondSet:
     """Turn per-bond (c, s0, kind) into class codes and tables (code 0 = no bond)."""
     alive = kind != KIND_NONE
-    triples = np.stack([c[alive], s0[alive], kind[alive].astype(float)], axis=1)
-    table, inverse = np.unique(triples, axis=0, return_inverse=True)
+    # factorise each column, then the combined integer key (np.unique over rows is slow)
+    c_vals, c_id = np.unique(c[alive], return_inverse=True)
+    s_vals, s_id = np.unique(s0[alive], return_inverse=True)
+    k_vals, k_id = np.unique(kind[alive], return_inverse=True)
+    key = (c_id.astype(np.int64) * len(s_vals) + s_id) * len(k_vals) + k_id
+    keys, inverse = np.unique(key, return_inverse=True)
+    k_part = keys % len(k_vals)
+    s_part = (keys // len(k_vals)) % len(s_vals)
+    c_part = keys // (len(k_vals) * len(s_vals))
+    table = np.column_stack([c_vals[c_part], s_vals[s_part], k_vals[k_part].astype(float)])
     n_classes = len(table) + 1
     dtype = np.uint8 if n_classes <= 256 else np.uint16
     if n_classes > 65536:
