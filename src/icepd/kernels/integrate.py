@@ -138,18 +138,21 @@ def adr_measure(u, v, f, body, free, lam, f_old, row_num, row_den, row_res):
 
 
 @njit(inline="always", boundscheck=False)
-def _adr_update_row(iy, u, v, f_new, lam, a, b):
+def _adr_update_row(iy, u, v, f_new, two_over_lam, a, inv_b):
     for c in range(u.shape[0]):
         for ix in range(u.shape[2]):
-            vv = (v[c, iy, ix] * a + 2.0 * f_new[c, iy, ix] / lam[c, iy, ix]) / b
+            vv = (v[c, iy, ix] * a + f_new[c, iy, ix] * two_over_lam[c, iy, ix]) * inv_b
             v[c, iy, ix] = vv
             u[c, iy, ix] += vv
 
 
 @njit(parallel=True, cache=True, boundscheck=False)
-def adr_update(u, v, f_new, lam, damping):
-    """Second ADR pass: ``v = ((2 - c) v + 2 f_new / lam) / (2 + c)``, ``u += v``."""
+def adr_update(u, v, f_new, two_over_lam, damping):
+    """Second ADR pass: ``v = ((2 - c) v + 2 f_new / lam) / (2 + c)``, ``u += v``.
+
+    Takes ``2 / lam`` and multiplies by ``1 / (2 + c)``: no division in the loop.
+    """
     a = 2.0 - damping
-    b = 2.0 + damping
+    inv_b = 1.0 / (2.0 + damping)
     for iy in prange(u.shape[1]):
-        _adr_update_row(iy, u, v, f_new, lam, a, b)
+        _adr_update_row(iy, u, v, f_new, two_over_lam, a, inv_b)

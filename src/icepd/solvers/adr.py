@@ -77,6 +77,7 @@ def solve_static(model: Model, *, linear: bool = True, tolerance: float = 1e-6, 
     if b_norm == 0.0:
         raise ValueError("static solve needs a load: add a traction boundary condition ([[bc]] type = 'traction')")
     lam = np.ascontiguousarray(fictitious_density(model))
+    two_over_lam = 2.0 / lam
     free_u8 = np.ascontiguousarray(free, dtype=np.uint8)
     field_ = ForceField(model, linear=linear, breaking=False, precision=precision)
     u = np.zeros((2,) + model.lattice.shape)
@@ -97,7 +98,7 @@ def solve_static(model: Model, *, linear: bool = True, tolerance: float = 1e-6, 
             num, den, res2 = adr_measure(u, v, field_.force, body, free_u8, lam, f_old, row_num, row_den, row_res)
             damping = 2.0 * np.sqrt(num / den) if num > 0.0 and den > 0.0 else 0.0
             damping = min(float(damping), 1.99)
-            adr_update(u, v, f_old, lam, damping)
+            adr_update(u, v, f_old, two_over_lam, damping)
             if it % check_every == 0:
                 residual = float(np.sqrt(res2)) / b_norm
                 history["iteration"].append(it)
