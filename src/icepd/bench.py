@@ -270,6 +270,41 @@ def run_sizes(sizes, quick: bool, progress=None) -> list[dict]:
     return recs
 
 
+def scaling(sizes, thread_counts=(1, 2), steps: int = 100, rounds: int = 3, progress=None) -> list[dict]:
+    """Time per dynamic step vs problem size for each thread count.
+
+    Per size the model is built once and the thread counts are measured in
+    alternation, ``rounds`` times, keeping the best of each (so both see the
+    same machine load as far as possible).
+    """
+    import numba
+
+    counts = [t for t in thread_counts if t <= numba.config.NUMBA_NUM_THREADS]
+    out = []
+    for n in sizes:
+        case, model, _ = build(n)
+        dt = case.solver.dt
+        best = {t: float("inf") for t in counts}
+        for t in counts:
+            with forced_threads(t):
+                time_dynamic(model, dt, 3, 1)
+        for _ in range(rounds):
+            for t in counts:
+                with forced_threads(t):
+                    best[t] = min(best[t], time_dynamic(model, dt, steps, 1)[0])
+        directed = model.bonds.directed_count
+        for t in counts:
+            rec = {"n": n, "bonds": directed, "threads": t, "steps": steps, "ms_per_step": best[t] * 1e3,
+                   "step_bond_updates_per_s": directed / best[t],
+                   "ns_per_bond_update": best[t] / directed * 1e9}
+            if t != counts[0]:
+                rec["speedup_vs_%d_thread" % counts[0]] = best[counts[0]] / best[t]
+            out.append(rec)
+            if progress:
+                progress(rec)
+    return out
+
+
 COLUMNS = [("N", "n", "{:d}"), ("bonds", "bonds", "{:,d}"), ("Mbond/s step", "step_bond_updates_per_s", "M"),
            ("Mbond/s ADR", "adr_bond_updates_per_s", "M"), ("NumPy Mbond/s", "numpy_bond_updates_per_s", "M"),
            ("ratio", "speedup_vs_numpy", "{:.0f}x"), ("ms/step", "ms_per_step", "{:.2f}"),

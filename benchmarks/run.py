@@ -1,0 +1,155 @@
+"""Benchmarks of icepd on the fracture case: ``python benchmarks/run.py``.
+
+Writes ``benchmarks/results.json`` and prints:
+
+1. the ``icepd bench`` table (N = 100, 200, 400: dynamic step with breaking,
+   ADR iteration, NumPy reference, memory);
+2. scaling: time per dynamic step against the number of bonds, N = 75 ... 400,
+   on 1 and 2 threads (measured in alternation, best of a few rounds);
+3. float32 against float64 (speed, and displacement/damage differences after
+   a fracture run), when the solvers offer ``precision="float32"``.
+
+Options: ``--quick`` (small sizes, for a smoke test), ``--run-case`` (also
+time ``icepd run cases/fracture.toml`` at N = 400, 2500 steps, in a
+subprocess with a warm cache), ``--out PATH``.
+
+Timings are wall clock, best of repeats: on a shared machine the best run is
+the least disturbed one; compare numbers from the same run only.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "src"))
+
+from icepd import bench  # noqa: E402
+
+
+def scaling_table(recs) -> str:
+    lines = ["| N | bonds | threads | ms/step | Mbond/s | ns per bond update | speed-up |", "|---:|---:|---:|---:|---:|---:|---:|"]
+    for r in recs:
+        sp = next((v for k, v in r.items() if k.startswith("speedup_vs_")), None)
+        lines.append(f"| {r['n']} | {r['bonds']:,} | {r['threads']} | {r['ms_per_step']:.2f} | "
+                     f"{r['step_bond_updates_per_s'] / 1e6:.0f} | {r['ns_per_bond_update']:.2f} | "
+                     f"{'' if sp is None else f'{sp:.2f}x'} |")
+    return "\n".join(lines)
+
+
+def precision_study(n: int, steps: int) -> dict | None:
+    """float32 vs float64 on the fracture case: speed and the differences of u and damage."""
+    import inspect
+
+    import numpy as np
+
+    from icepd.bonds import damage
+    from icepd.solvers import solve_dynamic
+
+    if "precision" not in inspect.signature(solve_dynamic).parameters:
+        return None
+    try:
+        from icepd.solvers.forces import PRECISIONS
+    except ImportError:
+        return None
+    if "float32" not in PRECISIONS:
+        return None
+    case, model, _ = bench.build(n)
+    out = {"n": n, "steps": steps, "bonds": model.bonds.directed_count}
+    runs = {}
+    for prec in ("float64", "float32"):
+        bench.time_dynamic(model, case.solver.dt, 3, 1, precision=prec)
+        step_s, _ = bench.time_dynamic(model, case.solver.dt, 100, 3, precision=prec)
+        bench.reset_bonds(model)
+        res = solve_dynamic(model, dt=case.solver.dt, steps=steps, breaking=True, history_every=25, quiet=True,
+                            precision=prec)
+        runs[prec] = {"u": res.u, "damage": damage(model.lattice, model.bonds), "broken": int(res.history["broken_bonds"][-1]),
+                      "ms_per_step": step_s * 1e3}
+        bench.reset_bonds(model)
+    a, b = runs["float64"], runs["float32"]
+    real = model.lattice.real
+    du = np.abs(a["u"] - b["u"])[:, real]
+    out.update({
+        "ms_per_step_float64": a["ms_per_step"], "ms_per_step_float32": b["ms_per_step"],
+        "speedup_float32": a["ms_per_step"] / b["ms_per_step"],
+        "u_max_abs_float64": float(np.abs(a["u"][:, real]).max()),
+        "u_max_abs_diff": float(du.max()), "u_rel_diff": float(du.max() / np.abs(a["u"][:, real]).max()),
+        "u_rms_rel_diff": float(np.sqrt(np.mean(du**2)) / np.sqrt(np.mean(a["u"][:, real] ** 2))),
+        "broken_bonds_float64": a["broken"], "broken_bonds_float32": b["broken"],
+        "damage_max_abs_diff": float(np.abs(a["damage"] - b["damage"])[real].max()),
+        "damage_mean_abs_diff": float(np.abs(a["damage"] - b["damage"])[real].mean()),
+        "damage_mean_float64": float(a["damage"][real].mean()),
+        "nodes_damage_diff_over_0.1": int(np.count_nonzero(np.abs(a["damage"] - b["damage"])[real] > 0.1)),
+    })
+    return out
+
+
+def run_case_timing(n: int = 400) -> dict:
+    """Wall time of ``icepd run cases/fracture.toml`` at N (cache warmed by a short run first)."""
+    exe = [sys.executable, "-m", "icepd.cli"]
+    with tempfile.TemporaryDirectory() as tmp:
+        base = ["run", str(ROOT / "cases" / "fracture.toml"), "--set", f"grid.nx={n}", "--set", f"grid.ny={n}",
+                "--quiet", "--no-figures"]
+        subprocess.run(exe + base + ["--set", "solver.steps=5", "--out", f"{tmp}/warm"], check=True,
+                       capture_output=True, cwd=ROOT)
+        t0 = time.perf_counter()
+        proc = subprocess.run(exe + base + ["--out", f"{tmp}/run"], check=True, capture_output=True, text=True, cwd=ROOT)
+        wall = time.perf_counter() - t0
+        summary = json.loads((Path(tmp) / "run" / "summary.json").read_text())
+    return {"n": n, "command": f"icepd run cases/fracture.toml --set grid.nx={n} --set grid.ny={n} --quiet --no-figures",
+            "wall_seconds": wall, "solver_seconds": summary.get("solver_seconds"),
+            "steps": summary.get("steps"), "broken_bonds": summary.get("broken_bonds"),
+            "bond_updates_per_second": summary.get("bond_updates_per_second"), "stdout": proc.stdout.strip()}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--quick", action="store_true", help="small sizes (smoke test)")
+    ap.add_argument("--run-case", action="store_true", help="also time icepd run at N = 400 (about a minute)")
+    ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results.json"))
+    args = ap.parse_args(argv)
+    say = lambda msg: print(msg, file=sys.stderr, flush=True)  # noqa: E731
+
+    sizes = [40, 60] if args.quick else [100, 200, 400]
+    scale_sizes = [40, 60] if args.quick else [75, 100, 150, 200, 300, 400]
+    say(f"bench sizes {sizes} ...")
+    recs = bench.run_sizes(sizes, args.quick, lambda r: say(f"  N={r['n']}: {r['step_bond_updates_per_s'] / 1e6:.0f} Mbond/s"))
+    say(f"scaling sizes {scale_sizes}, 1 and 2 threads ...")
+    scal = bench.scaling(scale_sizes, steps=20 if args.quick else 100, rounds=2 if args.quick else 3,
+                         progress=lambda r: say(f"  N={r['n']} threads={r['threads']}: {r['ms_per_step']:.2f} ms/step"))
+    say("precision study ...")
+    prec = precision_study(60 if args.quick else 200, 200 if args.quick else 2500)
+    result = {"machine": {"cpu": recs[0]["cpu"], "cores": recs[0]["cores"], "threading_layer": recs[0]["threading_layer"],
+                          "numba_threads": recs[0]["numba_threads"]},
+              "command": "python benchmarks/run.py" + (" --quick" if args.quick else ""),
+              "bench": recs, "scaling": scal, "precision": prec}
+    if args.run_case:
+        say("icepd run at N = 400 ...")
+        result["run_case"] = run_case_timing(400)
+    Path(args.out).write_text(json.dumps(result, indent=2) + "\n")
+    print(f"# icepd benchmarks ({result['machine']['cpu']}, {result['machine']['cores']} cores, "
+          f"numba {result['machine']['threading_layer']})\n")
+    print(bench.table(recs) + "\n")
+    print("Scaling (dynamic step with breaking, from rest):\n")
+    print(scaling_table(scal) + "\n")
+    if prec:
+        print("float32 vs float64:\n")
+        for k, v in prec.items():
+            print(f"- {k}: {v:.4g}" if isinstance(v, float) else f"- {k}: {v}")
+        print()
+    if "run_case" in result:
+        rc = result["run_case"]
+        print(f"`{rc['command']}`: {rc['wall_seconds']:.1f} s wall ({rc['solver_seconds']:.1f} s solver), "
+              f"{rc['broken_bonds']} bonds broken\n")
+    print(f"written {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
