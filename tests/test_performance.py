@@ -270,3 +270,39 @@ def test_bench_quick_json(capsys):
 def test_bench_rejects_tiny_sizes(capsys):
     assert main(["bench", "--sizes", "4"]) == 2
     assert "at least" in capsys.readouterr().err
+
+
+def test_float32_kernel_is_close_to_float64():
+    model = fracture_model()
+    u = random_state(model)
+    ff64, s0_table = tables(model, S0)
+    ff32 = ForceField(model, linear=False, breaking=True, precision="float32")
+    assert ff32.force.dtype == np.float32
+    ff64.s0_table[...] = s0_table
+    ff32._tables32[1][...] = s0_table
+    code0 = model.bonds.code.copy()
+    r64 = ff64(u)
+    f64, code64 = r64.force.copy(), model.bonds.code.copy()
+    model.bonds.code[...] = code0
+    r32 = ff32(u)
+    scale = np.abs(f64).max()
+    assert np.abs(ff32.force - f64).max() < 1e-5 * scale
+    assert r32.broken == pytest.approx(r64.broken, rel=0.02) and r64.broken > 0
+    assert np.count_nonzero(model.bonds.code != code64) <= 0.02 * np.count_nonzero(code64 != code0)
+    assert r32.elastic_energy == pytest.approx(r64.elastic_energy, rel=1e-5)
+    assert codes_symmetric(model.bonds.code, model.lattice.stencil)
+
+
+@pytest.mark.parametrize("linear", [False, True])
+def test_float32_solvers_track_float64(linear):
+    model = build_model(make_case(PULLED))
+    runs = [solve_dynamic(model, dt=2e-9, steps=300, linear=linear, breaking=False, history_every=50, quiet=True,
+                          precision=p) for p in ("float64", "float32")]
+    (u64, h64), (u32, h32) = ((r.u, r.history) for r in runs)
+    assert np.abs(u32 - u64).max() < 1e-4 * np.abs(u64).max()
+    balance = h32["kinetic_energy"] + h32["elastic_energy"] + h32["dissipated_energy"] - h32["external_work"]
+    assert np.abs(balance).max() <= 0.005 * h32["elastic_energy"].max()
+    static = build_model(make_case(UNIAXIAL, **{"grid.nx": 24, "grid.ny": 24}))
+    s64, s32 = (solve_static(static, linear=linear, tolerance=1e-5, quiet=True, precision=p) for p in ("float64", "float32"))
+    assert s32.converged
+    assert np.abs(s32.u - s64.u).max() < 1e-4 * np.abs(s64.u).max()

@@ -266,6 +266,211 @@ def pair_forces(ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_
 
 
 # ---------------------------------------------------------------------------
+# pair kernel in single precision (``precision = "float32"``)
+
+_F0 = np.float32(0.0)
+_F2 = np.float32(2.0)
+_FHALF = np.float32(0.5)
+
+
+@njit(inline="always", boundscheck=False)
+def _stretch32(ex, ey, l2, length, etax, etay):
+    """Nonlinear stretch without cancellation: ``s = (2 xi.eta + eta.eta) / (|xi| (|xi + eta| + |xi|))``."""
+    num = _F2 * (ex * etax + ey * etay) + (etax * etax + etay * etay)
+    cur = np.sqrt(l2 + num)
+    return num / (length * (cur + length)), cur
+
+
+@njit(inline="always", boundscheck=False)
+def _pair_row32(iy, k, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len, weight_volume,
+                linear, want_energy, fx, fy, escr, tx, ty, flag):
+    """:func:`_pair_row` in float32: all arrays but ``code`` and the offsets are float32.
+
+    In float32 ``|xi + eta| - |xi|`` would lose about 3 of 7 digits (s ~ 1e-3),
+    so the nonlinear stretch uses the cancellation-free :func:`_stretch32`.
+    """
+    ny = ux.shape[0]
+    nx = ux.shape[1]
+    di = off_di[k]
+    dj = off_dj[k]
+    jy = iy + dj
+    if jy >= ny:
+        return 0
+    ix0 = max(0, -di)
+    jx0 = max(0, di)
+    n = min(nx, nx - di) - ix0
+    ex = xi_x[k]
+    ey = xi_y[k]
+    length = xi_len[k]
+    l2 = length * length
+    inv_l2 = np.float32(1.0) / l2
+    wv = weight_volume[k]
+    wv_len = wv / length
+    qe = _FHALF * length * wv
+    if dj > 0:
+        if linear:
+            for t in range(n):
+                cd = code[k, iy, ix0 + t]
+                c = c_table[cd]
+                s = (ex * (ux[jy, jx0 + t] - ux[iy, ix0 + t]) + ey * (uy[jy, jx0 + t] - uy[iy, ix0 + t])) * inv_l2
+                brk = s > s0_table[cd]
+                flag[iy, t] = brk
+                g = _F0 if brk else c * s * wv_len
+                gx = g * ex
+                gy = g * ey
+                fx[iy, ix0 + t] += gx
+                fy[iy, ix0 + t] += gy
+                fx[jy, jx0 + t] -= gx
+                fy[jy, jx0 + t] -= gy
+                if want_energy:
+                    escr[iy, ix0 + t] += _F0 if brk else qe * c * s * s
+        else:
+            for t in range(n):
+                cd = code[k, iy, ix0 + t]
+                c = c_table[cd]
+                etax = ux[jy, jx0 + t] - ux[iy, ix0 + t]
+                etay = uy[jy, jx0 + t] - uy[iy, ix0 + t]
+                s, cur = _stretch32(ex, ey, l2, length, etax, etay)
+                brk = s > s0_table[cd]
+                flag[iy, t] = brk
+                g = _F0 if brk else c * s * wv / cur
+                gx = g * (ex + etax)
+                gy = g * (ey + etay)
+                fx[iy, ix0 + t] += gx
+                fy[iy, ix0 + t] += gy
+                fx[jy, jx0 + t] -= gx
+                fy[jy, jx0 + t] -= gy
+                if want_energy:
+                    escr[iy, ix0 + t] += _F0 if brk else qe * c * s * s
+    else:
+        if linear:
+            for t in range(n):
+                cd = code[k, iy, ix0 + t]
+                c = c_table[cd]
+                s = (ex * (ux[jy, jx0 + t] - ux[iy, ix0 + t]) + ey * (uy[jy, jx0 + t] - uy[iy, ix0 + t])) * inv_l2
+                brk = s > s0_table[cd]
+                flag[iy, t] = brk
+                g = _F0 if brk else c * s * wv_len
+                tx[iy, t] = g * ex
+                ty[iy, t] = g * ey
+                if want_energy:
+                    escr[iy, ix0 + t] += _F0 if brk else qe * c * s * s
+        else:
+            for t in range(n):
+                cd = code[k, iy, ix0 + t]
+                c = c_table[cd]
+                etax = ux[jy, jx0 + t] - ux[iy, ix0 + t]
+                etay = uy[jy, jx0 + t] - uy[iy, ix0 + t]
+                s, cur = _stretch32(ex, ey, l2, length, etax, etay)
+                brk = s > s0_table[cd]
+                flag[iy, t] = brk
+                g = _F0 if brk else c * s * wv / cur
+                tx[iy, t] = g * (ex + etax)
+                ty[iy, t] = g * (ey + etay)
+                if want_energy:
+                    escr[iy, ix0 + t] += _F0 if brk else qe * c * s * s
+        for t in range(n):
+            fx[iy, ix0 + t] += tx[iy, t]
+            fy[iy, ix0 + t] += ty[iy, t]
+        for t in range(n):
+            fx[iy, jx0 + t] -= tx[iy, t]
+            fy[iy, jx0 + t] -= ty[iy, t]
+    cnt = 0  # counted from flags, not in the loops: an integer sum there would halve the SIMD width
+    for t in range(n):
+        cnt += flag[iy, t]
+    return cnt
+
+
+@njit(inline="always", boundscheck=False)
+def _pair_break32(iy, k, kk, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len, weight_volume,
+                  linear):
+    nx = ux.shape[1]
+    di = off_di[k]
+    jy = iy + off_dj[k]
+    ix0 = max(0, -di)
+    jx0 = max(0, di)
+    n = min(nx, nx - di) - ix0
+    ex = xi_x[k]
+    ey = xi_y[k]
+    length = xi_len[k]
+    l2 = length * length
+    inv_l2 = np.float32(1.0) / l2
+    qe = _FHALF * length * weight_volume[k]
+    energy = 0.0
+    for t in range(n):
+        cd = code[k, iy, ix0 + t]
+        etax = ux[jy, jx0 + t] - ux[iy, ix0 + t]
+        etay = uy[jy, jx0 + t] - uy[iy, ix0 + t]
+        if linear:
+            s = (ex * etax + ey * etay) * inv_l2
+        else:
+            s, cur = _stretch32(ex, ey, l2, length, etax, etay)
+        if s > s0_table[cd]:
+            code[k, iy, ix0 + t] = 0
+            code[kk, jy, jx0 + t] = 0
+            energy += float(qe * c_table[cd] * s * s)
+    return energy
+
+
+@njit(inline="always", boundscheck=False)
+def _pair_block32(b, first_phase, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len, weight_volume,
+                  half, opposite, linear, want_energy, fx, fy, escr, tx, ty, flag, row_energy, row_broken_energy,
+                  row_broken_count):
+    ny = ux.shape[0]
+    nx = ux.shape[1]
+    r0 = b * BLOCK
+    r1 = min(ny, r0 + BLOCK)
+    if first_phase:
+        for iy in range(r0, min(ny, r0 + 2 * BLOCK)):
+            for ix in range(nx):
+                fx[iy, ix] = _F0
+                fy[iy, ix] = _F0
+    for iy in range(r0, r1):
+        if want_energy:
+            for ix in range(nx):
+                escr[iy, ix] = _F0
+        broken = 0
+        broken_energy = 0.0
+        for h in range(half.shape[0]):
+            k = half[h]
+            cnt = _pair_row32(iy, k, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len,
+                              weight_volume, linear, want_energy, fx, fy, escr, tx, ty, flag)
+            if cnt > 0:
+                broken += 2 * cnt
+                broken_energy += _pair_break32(iy, k, opposite[k], ux, uy, code, c_table, s0_table, off_di, off_dj,
+                                               xi_x, xi_y, xi_len, weight_volume, linear)
+        energy = 0.0
+        if want_energy:
+            for ix in range(nx):
+                energy += escr[iy, ix]
+        row_energy[iy] = energy
+        row_broken_energy[iy] = broken_energy
+        row_broken_count[iy] = broken
+
+
+@njit(parallel=True, cache=True, boundscheck=False)
+def pair_forces32(ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len, weight_volume, half, opposite,
+                  linear, want_energy, fx, fy, escr, tx, ty, flag, row_energy, row_broken_energy, row_broken_count):
+    """:func:`pair_forces` in float32 (8 SIMD lanes instead of 4).
+
+    ``ux, uy, c_table, s0_table, xi_x, xi_y, xi_len, weight_volume, fx, fy,
+    escr, tx, ty`` are float32, ``flag`` (NY, NX) uint8 scratch; the row outputs
+    stay float64.  The stretch is
+    computed without cancellation (see :func:`_stretch32`), so its relative
+    error is a few float32 ulps plus that of ``eta`` rounded to float32.
+    """
+    nblocks = (ux.shape[0] + BLOCK - 1) // BLOCK
+    for p in prange((nblocks + 1) // 2):
+        _pair_block32(2 * p, True, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len, weight_volume,
+                      half, opposite, linear, want_energy, fx, fy, escr, tx, ty, flag, row_energy, row_broken_energy,
+                      row_broken_count)
+    for p in prange(nblocks // 2):
+        _pair_block32(2 * p + 1, False, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len,
+                      weight_volume, half, opposite, linear, want_energy, fx, fy, escr, tx, ty, flag, row_energy,
+                      row_broken_energy, row_broken_count)
+
+
+# ---------------------------------------------------------------------------
 # gather kernel (every directed bond)
 
 

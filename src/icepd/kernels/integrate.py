@@ -17,7 +17,7 @@ _SUM_MATH = {"reassoc"}
 
 
 @njit(inline="always", boundscheck=False)
-def _kick_drift_row(iy, u, v, f, body, free, has_body, inv_rho, hdt, dt, kicks, drift):
+def _kick_drift_row(iy, u, v, f, body, free, has_body, inv_rho, hdt, dt, kicks, drift, u_single, single):
     nx = u.shape[2]
     for c in range(u.shape[0]):
         if has_body:
@@ -31,7 +31,10 @@ def _kick_drift_row(iy, u, v, f, body, free, has_body, inv_rho, hdt, dt, kicks, 
                     vv = vv + hdt * a
                 v[c, iy, ix] = vv
                 if drift:
-                    u[c, iy, ix] += dt * vv
+                    uu = u[c, iy, ix] + dt * vv
+                    u[c, iy, ix] = uu
+                    if single:
+                        u_single[c, iy, ix] = uu
         else:
             for ix in range(nx):
                 a = f[c, iy, ix] * inv_rho
@@ -43,19 +46,24 @@ def _kick_drift_row(iy, u, v, f, body, free, has_body, inv_rho, hdt, dt, kicks, 
                     vv = vv + hdt * a
                 v[c, iy, ix] = vv
                 if drift:
-                    u[c, iy, ix] += dt * vv
+                    uu = u[c, iy, ix] + dt * vv
+                    u[c, iy, ix] = uu
+                    if single:
+                        u_single[c, iy, ix] = uu
 
 
 @njit(parallel=True, cache=True, boundscheck=False)
-def kick_drift(u, v, f, body, free, has_body, inv_rho, hdt, dt, kicks, drift):
+def kick_drift(u, v, f, body, free, has_body, inv_rho, hdt, dt, kicks, drift, u_single, single):
     """Velocity Verlet node update with acceleration ``a = free (f + body) / rho``.
 
     ``kicks`` half kicks ``v += hdt a`` (0, 1 or 2), then, with ``drift``,
     ``u += dt v``.  Two kicks and a drift are the end of one step and the
     start of the next (same force); ``body`` is read only with ``has_body``.
+    With ``single`` the drift also writes ``u`` into the float32 copy
+    ``u_single`` (the float32 force kernel's input); ``f`` may be float32.
     """
     for iy in prange(u.shape[1]):
-        _kick_drift_row(iy, u, v, f, body, free, has_body, inv_rho, hdt, dt, kicks, drift)
+        _kick_drift_row(iy, u, v, f, body, free, has_body, inv_rho, hdt, dt, kicks, drift, u_single, single)
 
 
 
@@ -138,21 +146,25 @@ def adr_measure(u, v, f, body, free, lam, f_old, row_num, row_den, row_res):
 
 
 @njit(inline="always", boundscheck=False)
-def _adr_update_row(iy, u, v, f_new, two_over_lam, a, inv_b):
+def _adr_update_row(iy, u, v, f_new, two_over_lam, a, inv_b, u_single, single):
     for c in range(u.shape[0]):
         for ix in range(u.shape[2]):
             vv = (v[c, iy, ix] * a + f_new[c, iy, ix] * two_over_lam[c, iy, ix]) * inv_b
             v[c, iy, ix] = vv
-            u[c, iy, ix] += vv
+            uu = u[c, iy, ix] + vv
+            u[c, iy, ix] = uu
+            if single:
+                u_single[c, iy, ix] = uu
 
 
 @njit(parallel=True, cache=True, boundscheck=False)
-def adr_update(u, v, f_new, two_over_lam, damping):
+def adr_update(u, v, f_new, two_over_lam, damping, u_single, single):
     """Second ADR pass: ``v = ((2 - c) v + 2 f_new / lam) / (2 + c)``, ``u += v``.
 
     Takes ``2 / lam`` and multiplies by ``1 / (2 + c)``: no division in the loop.
+    With ``single`` also writes ``u`` into its float32 copy ``u_single``.
     """
     a = 2.0 - damping
     inv_b = 1.0 / (2.0 + damping)
     for iy in prange(u.shape[1]):
-        _adr_update_row(iy, u, v, f_new, two_over_lam, a, inv_b)
+        _adr_update_row(iy, u, v, f_new, two_over_lam, a, inv_b, u_single, single)

@@ -85,6 +85,8 @@ def solve_static(model: Model, *, linear: bool = True, tolerance: float = 1e-6, 
     f_old = np.where(free, field_.force + body, 0.0)
     v = np.where(free, 0.5 * f_old / lam, 0.0)
     u += v
+    if field_.single:
+        np.copyto(field_.u_single, u, casting="same_kind")
     ny = model.lattice.shape[0]
     row_num, row_den, row_res = np.zeros(ny), np.zeros(ny), np.zeros(ny)
     history = {"iteration": [], "residual": [], "damping": []}
@@ -93,12 +95,12 @@ def solve_static(model: Model, *, linear: bool = True, tolerance: float = 1e-6, 
     bar = progress_bar(max_iterations, "static (ADR)", quiet)
     with numba_threads(field_.threads):  # node passes as the force kernel
         for it in range(1, max_iterations + 1):
-            field_.evaluate(u, energy=False)
+            field_.evaluate(u, energy=False, u_is_current=field_.single)
             # f_old becomes F_int + b on the free components (it is what the update uses)
             num, den, res2 = adr_measure(u, v, field_.force, body, free_u8, lam, f_old, row_num, row_den, row_res)
             damping = 2.0 * np.sqrt(num / den) if num > 0.0 and den > 0.0 else 0.0
             damping = min(float(damping), 1.99)
-            adr_update(u, v, f_old, two_over_lam, damping)
+            adr_update(u, v, f_old, two_over_lam, damping, field_.u_single, field_.single)
             if it % check_every == 0:
                 residual = float(np.sqrt(res2)) / b_norm
                 history["iteration"].append(it)

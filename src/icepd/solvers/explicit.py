@@ -101,6 +101,7 @@ def solve_dynamic(model: Model, *, dt: float, steps: int, linear: bool = False, 
     has_body = bool(np.any(body))
     free_u8 = np.ascontiguousarray(free, dtype=np.uint8)
     field_ = ForceField(model, linear=linear, breaking=breaking, precision=precision)
+    single, u_single = field_.single, field_.u_single  # float32: the drift also updates the kernel's copy of u
     driven_idx = np.flatnonzero(driven).astype(np.int64)
     driven_du = (dt * v.ravel()[driven_idx]).astype(np.float64)  # prescribed: the same every step
     body_idx = np.flatnonzero(body).astype(np.int64)
@@ -135,21 +136,21 @@ def solve_dynamic(model: Model, *, dt: float, steps: int, linear: bool = False, 
         t0 = time.perf_counter()
         bar = progress_bar(steps, "dynamic", quiet)
         # opening half kick and drift of step 1
-        kick_drift(u, v, field_.force, body, free_u8, has_body, inv_rho, hdt, dt, 1, True)
+        kick_drift(u, v, field_.force, body, free_u8, has_body, inv_rho, hdt, dt, 1, True, u_single, single)
         for step in range(1, steps + 1):
             # u, v now hold u_n and v_{n-1/2}; du = dt v_{n-1/2}
             if has_body:
                 work += volume * sparse_dot(v_flat, body_idx, body_vals) * dt
             power_old = power
             want = is_history(step)
-            elastic, broken_energy, broken = field_.evaluate(u, energy=want)
+            elastic, broken_energy, broken = field_.evaluate(u, energy=want, u_is_current=True)
             power = sparse_dot(force_flat, driven_idx, driven_du)
             work -= 0.5 * volume * (power_old + power)
             dissipated += broken_energy
             broken_total += broken
             snap = bool(snapshot_every) and step % snapshot_every == 0
             if want or snap or step == steps:
-                kick_drift(u, v, field_.force, body, free_u8, has_body, inv_rho, hdt, dt, 1, False)
+                kick_drift(u, v, field_.force, body, free_u8, has_body, inv_rho, hdt, dt, 1, False, u_single, single)
                 if want:
                     record(step, elastic)
                     bar.update(step - bar.n)
@@ -157,9 +158,9 @@ def solve_dynamic(model: Model, *, dt: float, steps: int, linear: bool = False, 
                     snapshots.append({"step": step, "time": step * dt, "u": u.copy(), "v": v.copy(),
                                       "damage": damage(model.lattice, model.bonds)})
                 if step < steps:
-                    kick_drift(u, v, field_.force, body, free_u8, has_body, inv_rho, hdt, dt, 1, True)
+                    kick_drift(u, v, field_.force, body, free_u8, has_body, inv_rho, hdt, dt, 1, True, u_single, single)
             else:
-                kick_drift(u, v, field_.force, body, free_u8, has_body, inv_rho, hdt, dt, 2, True)
+                kick_drift(u, v, field_.force, body, free_u8, has_body, inv_rho, hdt, dt, 2, True, u_single, single)
         bar.close()
     wall = time.perf_counter() - t0
     hist = {k: np.asarray(vals) for k, vals in history.items()}

@@ -8,11 +8,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..kernels import numba_threads, threads_for
-from ..kernels.bond_force import BLOCK, gather_forces, half_stencil, pair_forces
+from ..kernels.bond_force import BLOCK, gather_forces, half_stencil, pair_forces, pair_forces32
 from ..lattice import neighbour_view
 from ..model import Model
 
-PRECISIONS = ("float64",)
+PRECISIONS = ("float64", "float32")
+#: a (2, 1, 1) float32 placeholder for the node kernels' ``u_single`` in float64 runs
+NO_SINGLE = np.zeros((2, 1, 1), dtype=np.float32)
 
 
 @dataclass
@@ -49,6 +51,11 @@ class ForceField:
     :func:`~icepd.kernels.threads_for`) is the number of numba threads its
     calls use (``self.threads``; the solvers run their node passes under the
     same setting); results are the same bit for bit for any number.
+
+    ``precision="float32"`` runs the pair kernel in single precision on a
+    float32 copy of ``u`` (``self.u_single``; the solvers keep it up to date,
+    :meth:`evaluate` otherwise copies ``u`` into it): ``self.force`` is then
+    float32.  Displacements, velocities and energies stay float64.
     """
 
     def __init__(self, model: Model, linear: bool, breaking: bool, precision: str = "float64",
@@ -76,10 +83,21 @@ class ForceField:
         ny, nx = lat.shape
         pairwise = int(np.abs(st.dj).max(initial=0)) <= BLOCK and codes_symmetric(self.code, st)
         self.kernel = "pair" if pairwise else "gather"
-        self.force = np.zeros((2, ny, nx))
-        self._escr = np.zeros((ny, nx))
-        self._tx = np.zeros((ny, nx)) if pairwise else None
-        self._ty = np.zeros((ny, nx)) if pairwise else None
+        single = precision == "float32"
+        if single and not pairwise:
+            raise ValueError("precision 'float32' needs the pair kernel: both copies of every bond must have the same "
+                             "code and |dj| <= BLOCK")
+        fdt = np.float32 if single else np.float64
+        self.force = np.zeros((2, ny, nx), dtype=fdt)
+        self._escr = np.zeros((ny, nx), dtype=fdt)
+        self._tx = np.zeros((ny, nx), dtype=fdt) if pairwise else None
+        self._ty = np.zeros((ny, nx), dtype=fdt) if pairwise else None
+        self._flag = np.zeros((ny, nx), dtype=np.uint8) if single else None
+        self.u_single = np.zeros((2, ny, nx), dtype=np.float32) if single else NO_SINGLE
+        if single:
+            f32 = lambda a: np.ascontiguousarray(a, dtype=np.float32)  # noqa: E731
+            self._tables32 = tuple(f32(a) for a in (self.c_table, self.s0_table, self.xi_x, self.xi_y, self.xi_len,
+                                                     self.weight_volume))
         self._row_energy = np.zeros(ny)
         self._row_broken_energy = np.zeros(ny)
         self._row_broken = np.zeros(ny, dtype=np.int64)
@@ -88,17 +106,28 @@ class ForceField:
 
     def nbytes(self) -> int:
         """Bytes of the field's own work arrays."""
-        arrays = (self.force, self._escr, self._tx, self._ty, self._row_energy, self._row_broken_energy, self._row_broken)
+        arrays = (self.force, self._escr, self._tx, self._ty, self._flag, self._row_energy, self._row_broken_energy,
+                  self._row_broken) + ((self.u_single,) if self.precision == "float32" else ())
         return sum(a.nbytes for a in arrays if a is not None)
 
-    def evaluate(self, u: np.ndarray, energy: bool = True) -> tuple[float, float, int]:
+    @property
+    def single(self) -> bool:
+        return self.precision == "float32"
+
+    def evaluate(self, u: np.ndarray, energy: bool = True, u_is_current: bool = False) -> tuple[float, float, int]:
         """Fill ``self.force`` for displacements ``u`` (2, NY, NX) (m); break bonds.
 
         Returns (elastic energy J or nan without ``energy``, energy of the bonds
-        broken in this call J, pairs broken in this call).
+        broken in this call J, pairs broken in this call).  In float32,
+        ``u_is_current`` says that ``self.u_single`` already holds ``u``.
         """
         with numba_threads(self.threads):
-            self._kernel(u, energy)
+            if self.single:
+                if not u_is_current:
+                    np.copyto(self.u_single, u, casting="same_kind")
+                self._kernel32(energy)
+            else:
+                self._kernel(u, energy)
         broken = int(self._row_broken.sum()) // 2
         broken_energy = float(self._row_broken_energy.sum()) * self.volume if broken else 0.0
         elastic = float(self._row_energy.sum()) * self.volume if energy else math.nan
@@ -116,6 +145,13 @@ class ForceField:
                 u[0], u[1], self.code, self.c_table, self.s0_table, self.di, self.dj, self.xi_x, self.xi_y,
                 self.xi_len, self.weight_volume, self.linear, bool(energy), fx, fy, self._escr,
                 self._row_energy, self._row_broken_energy, self._row_broken)
+
+    def _kernel32(self, energy: bool) -> None:
+        c, s0, xx, xy, xl, wv = self._tables32
+        us = self.u_single
+        pair_forces32(us[0], us[1], self.code, c, s0, self.di, self.dj, xx, xy, xl, wv, self.half, self.opposite,
+                      self.linear, bool(energy), self.force[0], self.force[1], self._escr, self._tx, self._ty,
+                      self._flag, self._row_energy, self._row_broken_energy, self._row_broken)
 
     def __call__(self, u: np.ndarray, energy: bool = True) -> ForceResult:
         """Force density for displacements ``u`` (2, NY, NX) (m)."""
