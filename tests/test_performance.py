@@ -96,6 +96,15 @@ def test_kernels_match_numpy_reference_with_breaking(kernel, linear):
     assert codes_symmetric(code, lat.stencil)  # both copies of each bond broke together
 
 
+def test_fast_damage_equals_bonds_damage():
+    from icepd.kernels.bond_state import damage as fast_damage
+
+    model = fracture_model(30)
+    rng = np.random.default_rng(3)
+    model.bonds.code[rng.random(model.bonds.code.shape) < 0.05] = 0
+    assert np.array_equal(fast_damage(model.lattice, model.bonds), damage(model.lattice, model.bonds))
+
+
 def test_energy_can_be_skipped_without_changing_forces_or_breaks():
     model = fracture_model()
     ff, s0_table = tables(model, S0)

@@ -15,10 +15,10 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from ..bonds import damage
 from ..case import CaseError
 from ..model import Model
 from ..kernels import numba_threads
+from ..kernels.bond_state import damage
 from ..kernels.integrate import kick_drift, masked_square_sum, sparse_dot
 from .forces import ForceField
 from .progress import progress_bar
