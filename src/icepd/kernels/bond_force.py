@@ -254,15 +254,11 @@ def pair_forces(ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_
     those of :func:`gather_forces`.  The largest |dj| must be <= :data:`BLOCK`.
     """
     nblocks = (ux.shape[0] + BLOCK - 1) // BLOCK
-    for p in prange((nblocks + 1) // 2):
-        _pair_block(2 * p, True, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len, weight_volume,
-                    half, opposite, linear, want_energy, fx, fy, escr, tx, ty, row_energy, row_broken_energy,
-                    row_broken_count)
-    for p in prange(nblocks // 2):
-        _pair_block(2 * p + 1, False, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len, weight_volume,
-                    half, opposite, linear, want_energy, fx, fy, escr, tx, ty, row_energy, row_broken_energy,
-                    row_broken_count)
-
+    for phase in range(2):  # even blocks, then odd blocks (one inlined copy of the block code)
+        for p in prange((nblocks + 1 - phase) // 2):
+            _pair_block(2 * p + phase, phase == 0, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len,
+                        weight_volume, half, opposite, linear, want_energy, fx, fy, escr, tx, ty, row_energy,
+                        row_broken_energy, row_broken_count)
 
 
 # ---------------------------------------------------------------------------
@@ -460,14 +456,11 @@ def pair_forces32(ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, x
     error is a few float32 ulps plus that of ``eta`` rounded to float32.
     """
     nblocks = (ux.shape[0] + BLOCK - 1) // BLOCK
-    for p in prange((nblocks + 1) // 2):
-        _pair_block32(2 * p, True, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len, weight_volume,
-                      half, opposite, linear, want_energy, fx, fy, escr, tx, ty, flag, row_energy, row_broken_energy,
-                      row_broken_count)
-    for p in prange(nblocks // 2):
-        _pair_block32(2 * p + 1, False, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len,
-                      weight_volume, half, opposite, linear, want_energy, fx, fy, escr, tx, ty, flag, row_energy,
-                      row_broken_energy, row_broken_count)
+    for phase in range(2):
+        for p in prange((nblocks + 1 - phase) // 2):
+            _pair_block32(2 * p + phase, phase == 0, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y,
+                          xi_len, weight_volume, half, opposite, linear, want_energy, fx, fy, escr, tx, ty, flag,
+                          row_energy, row_broken_energy, row_broken_count)
 
 
 # ---------------------------------------------------------------------------
