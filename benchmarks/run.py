@@ -44,49 +44,56 @@ def scaling_table(recs) -> str:
 
 
 def precision_study(n: int, steps: int) -> dict | None:
-    """float32 vs float64 on the fracture case: speed and the differences of u and damage."""
+    """float32 against float64 on the fracture case: speed, and the differences of u and damage.
+
+    For scale, a second float64 run with the gather kernel (the same physics
+    with round-off-level differences: other summation order) shows how much a
+    fracture run amplifies round-off by itself.
+    """
     import inspect
 
     import numpy as np
 
-    from icepd.bonds import damage
-    from icepd.solvers import solve_dynamic
+    from icepd.kernels.bond_state import damage
+    from icepd.solvers import forces, solve_dynamic
 
-    if "precision" not in inspect.signature(solve_dynamic).parameters:
-        return None
-    try:
-        from icepd.solvers.forces import PRECISIONS
-    except ImportError:
-        return None
-    if "float32" not in PRECISIONS:
+    if "precision" not in inspect.signature(solve_dynamic).parameters or "float32" not in forces.PRECISIONS:
         return None
     case, model, _ = bench.build(n)
+    dt = case.solver.dt
+    real = model.lattice.real
     out = {"n": n, "steps": steps, "bonds": model.bonds.directed_count}
     runs = {}
-    for prec in ("float64", "float32"):
-        bench.time_dynamic(model, case.solver.dt, 3, 1, precision=prec)
-        step_s, _ = bench.time_dynamic(model, case.solver.dt, 100, 3, precision=prec)
+    for label, prec, kernel in (("float64", "float64", "pair"), ("float64_gather", "float64", "gather"),
+                                ("float32", "float32", "pair")):
+        symmetric = forces.codes_symmetric
+        if kernel == "gather":
+            forces.codes_symmetric = lambda code, stencil: False  # force the gather kernel
+        try:
+            bench.time_dynamic(model, dt, 3, 1, precision=prec)
+            step_s, _ = bench.time_dynamic(model, dt, 100, 3, precision=prec)
+            bench.reset_bonds(model)
+            res = solve_dynamic(model, dt=dt, steps=steps, breaking=True, history_every=25, quiet=True, precision=prec)
+        finally:
+            forces.codes_symmetric = symmetric
+        runs[label] = {"u": res.u[:, real], "damage": damage(model.lattice, model.bonds)[real],
+                       "broken": int(res.history["broken_bonds"][-1]), "ms_per_step": step_s * 1e3}
         bench.reset_bonds(model)
-        res = solve_dynamic(model, dt=case.solver.dt, steps=steps, breaking=True, history_every=25, quiet=True,
-                            precision=prec)
-        runs[prec] = {"u": res.u, "damage": damage(model.lattice, model.bonds), "broken": int(res.history["broken_bonds"][-1]),
-                      "ms_per_step": step_s * 1e3}
-        bench.reset_bonds(model)
-    a, b = runs["float64"], runs["float32"]
-    real = model.lattice.real
-    du = np.abs(a["u"] - b["u"])[:, real]
-    out.update({
-        "ms_per_step_float64": a["ms_per_step"], "ms_per_step_float32": b["ms_per_step"],
-        "speedup_float32": a["ms_per_step"] / b["ms_per_step"],
-        "u_max_abs_float64": float(np.abs(a["u"][:, real]).max()),
-        "u_max_abs_diff": float(du.max()), "u_rel_diff": float(du.max() / np.abs(a["u"][:, real]).max()),
-        "u_rms_rel_diff": float(np.sqrt(np.mean(du**2)) / np.sqrt(np.mean(a["u"][:, real] ** 2))),
-        "broken_bonds_float64": a["broken"], "broken_bonds_float32": b["broken"],
-        "damage_max_abs_diff": float(np.abs(a["damage"] - b["damage"])[real].max()),
-        "damage_mean_abs_diff": float(np.abs(a["damage"] - b["damage"])[real].mean()),
-        "damage_mean_float64": float(a["damage"][real].mean()),
-        "nodes_damage_diff_over_0.1": int(np.count_nonzero(np.abs(a["damage"] - b["damage"])[real] > 0.1)),
-    })
+    ref = runs["float64"]
+    u_scale = float(np.abs(ref["u"]).max())
+    u_rms = float(np.sqrt(np.mean(ref["u"] ** 2)))
+    out.update(u_max_abs_float64=u_scale, broken_bonds_float64=ref["broken"], damage_mean_float64=float(ref["damage"].mean()),
+               ms_per_step_float64=ref["ms_per_step"])
+    for label in ("float32", "float64_gather"):
+        r = runs[label]
+        du = np.abs(r["u"] - ref["u"])
+        dd = np.abs(r["damage"] - ref["damage"])
+        out[label] = {
+            "ms_per_step": r["ms_per_step"], "speedup": ref["ms_per_step"] / r["ms_per_step"],
+            "u_max_rel_diff": float(du.max() / u_scale), "u_rms_rel_diff": float(np.sqrt(np.mean(du**2)) / u_rms),
+            "broken_bonds": r["broken"], "damage_max_abs_diff": float(dd.max()), "damage_mean_abs_diff": float(dd.mean()),
+            "nodes_damage_diff_over_0.1": int(np.count_nonzero(dd > 0.1)), "real_nodes": int(real.sum()),
+        }
     return out
 
 
@@ -139,9 +146,14 @@ def main(argv=None) -> int:
     print("Scaling (dynamic step with breaking, from rest):\n")
     print(scaling_table(scal) + "\n")
     if prec:
-        print("float32 vs float64:\n")
-        for k, v in prec.items():
-            print(f"- {k}: {v:.4g}" if isinstance(v, float) else f"- {k}: {v}")
+        print(f"float32 and a float64 round-off twin (gather kernel) against float64, N = {prec['n']}, "
+              f"{prec['steps']} steps ({prec['broken_bonds_float64']} bonds broken in float64):\n")
+        print("| run | ms/step | u max diff / max u | u rms diff / rms u | broken bonds | damage mean diff | nodes with damage diff > 0.1 |")
+        print("|---|---:|---:|---:|---:|---:|---:|")
+        for label in ("float32", "float64_gather"):
+            r = prec[label]
+            print(f"| {label} | {r['ms_per_step']:.2f} | {r['u_max_rel_diff']:.2e} | {r['u_rms_rel_diff']:.2e} | "
+                  f"{r['broken_bonds']} | {r['damage_mean_abs_diff']:.2e} | {r['nodes_damage_diff_over_0.1']} |")
         print()
     if "run_case" in result:
         rc = result["run_case"]

@@ -267,6 +267,16 @@ def pair_forces(ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_
 _F0 = np.float32(0.0)
 _F2 = np.float32(2.0)
 _FHALF = np.float32(0.5)
+#: |eta| (m) below which a float32 relative displacement is taken as 0.  The
+#: wave front's exponentially small tail would otherwise give denormal
+#: float32 products (eta^2 < 1.2e-38), which run ~100x slower on x86; 1e-18 m
+#: is 1e-5 of float32 resolution of a micrometre displacement.
+_ETA_MIN = np.float32(1e-18)
+
+
+@njit(inline="always", boundscheck=False)
+def _flush32(d):
+    return d if abs(d) > _ETA_MIN else _F0
 
 
 @njit(inline="always", boundscheck=False)
@@ -308,7 +318,7 @@ def _pair_row32(iy, k, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi
             for t in range(n):
                 cd = code[k, iy, ix0 + t]
                 c = c_table[cd]
-                s = (ex * (ux[jy, jx0 + t] - ux[iy, ix0 + t]) + ey * (uy[jy, jx0 + t] - uy[iy, ix0 + t])) * inv_l2
+                s = (ex * _flush32(ux[jy, jx0 + t] - ux[iy, ix0 + t]) + ey * _flush32(uy[jy, jx0 + t] - uy[iy, ix0 + t])) * inv_l2
                 brk = s > s0_table[cd]
                 flag[iy, t] = brk
                 g = _F0 if brk else c * s * wv_len
@@ -324,8 +334,8 @@ def _pair_row32(iy, k, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi
             for t in range(n):
                 cd = code[k, iy, ix0 + t]
                 c = c_table[cd]
-                etax = ux[jy, jx0 + t] - ux[iy, ix0 + t]
-                etay = uy[jy, jx0 + t] - uy[iy, ix0 + t]
+                etax = _flush32(ux[jy, jx0 + t] - ux[iy, ix0 + t])
+                etay = _flush32(uy[jy, jx0 + t] - uy[iy, ix0 + t])
                 s, cur = _stretch32(ex, ey, l2, length, etax, etay)
                 brk = s > s0_table[cd]
                 flag[iy, t] = brk
@@ -343,7 +353,7 @@ def _pair_row32(iy, k, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi
             for t in range(n):
                 cd = code[k, iy, ix0 + t]
                 c = c_table[cd]
-                s = (ex * (ux[jy, jx0 + t] - ux[iy, ix0 + t]) + ey * (uy[jy, jx0 + t] - uy[iy, ix0 + t])) * inv_l2
+                s = (ex * _flush32(ux[jy, jx0 + t] - ux[iy, ix0 + t]) + ey * _flush32(uy[jy, jx0 + t] - uy[iy, ix0 + t])) * inv_l2
                 brk = s > s0_table[cd]
                 flag[iy, t] = brk
                 g = _F0 if brk else c * s * wv_len
@@ -355,8 +365,8 @@ def _pair_row32(iy, k, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi
             for t in range(n):
                 cd = code[k, iy, ix0 + t]
                 c = c_table[cd]
-                etax = ux[jy, jx0 + t] - ux[iy, ix0 + t]
-                etay = uy[jy, jx0 + t] - uy[iy, ix0 + t]
+                etax = _flush32(ux[jy, jx0 + t] - ux[iy, ix0 + t])
+                etay = _flush32(uy[jy, jx0 + t] - uy[iy, ix0 + t])
                 s, cur = _stretch32(ex, ey, l2, length, etax, etay)
                 brk = s > s0_table[cd]
                 flag[iy, t] = brk
@@ -395,8 +405,8 @@ def _pair_break32(iy, k, kk, ux, uy, code, c_table, s0_table, off_di, off_dj, xi
     energy = 0.0
     for t in range(n):
         cd = code[k, iy, ix0 + t]
-        etax = ux[jy, jx0 + t] - ux[iy, ix0 + t]
-        etay = uy[jy, jx0 + t] - uy[iy, ix0 + t]
+        etax = _flush32(ux[jy, jx0 + t] - ux[iy, ix0 + t])
+        etay = _flush32(uy[jy, jx0 + t] - uy[iy, ix0 + t])
         if linear:
             s = (ex * etax + ey * etay) * inv_l2
         else:
