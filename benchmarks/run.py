@@ -34,7 +34,8 @@ from icepd import bench  # noqa: E402
 
 
 def scaling_table(recs) -> str:
-    lines = ["| N | bonds | threads | ms/step | Mbond/s | ns per bond update | speed-up |", "|---:|---:|---:|---:|---:|---:|---:|"]
+    lines = ["| N | bonds | threads | ms/step | Mbond/s | ns per bond update | speed-up |",
+             "|---:|---:|---:|---:|---:|---:|---:|"]
     for r in recs:
         sp = next((v for k, v in r.items() if k.startswith("speedup_vs_")), None)
         lines.append(f"| {r['n']} | {r['bonds']:,} | {r['threads']} | {r['ms_per_step']:.2f} | "
@@ -82,8 +83,8 @@ def precision_study(n: int, steps: int) -> dict | None:
     ref = runs["float64"]
     u_scale = float(np.abs(ref["u"]).max())
     u_rms = float(np.sqrt(np.mean(ref["u"] ** 2)))
-    out.update(u_max_abs_float64=u_scale, broken_bonds_float64=ref["broken"], damage_mean_float64=float(ref["damage"].mean()),
-               ms_per_step_float64=ref["ms_per_step"])
+    out.update(u_max_abs_float64=u_scale, broken_bonds_float64=ref["broken"],
+               damage_mean_float64=float(ref["damage"].mean()), ms_per_step_float64=ref["ms_per_step"])
     for label in ("float32", "float64_gather"):
         r = runs[label]
         du = np.abs(r["u"] - ref["u"])
@@ -91,7 +92,8 @@ def precision_study(n: int, steps: int) -> dict | None:
         out[label] = {
             "ms_per_step": r["ms_per_step"], "speedup": ref["ms_per_step"] / r["ms_per_step"],
             "u_max_rel_diff": float(du.max() / u_scale), "u_rms_rel_diff": float(np.sqrt(np.mean(du**2)) / u_rms),
-            "broken_bonds": r["broken"], "damage_max_abs_diff": float(dd.max()), "damage_mean_abs_diff": float(dd.mean()),
+            "broken_bonds": r["broken"], "damage_max_abs_diff": float(dd.max()),
+            "damage_mean_abs_diff": float(dd.mean()),
             "nodes_damage_diff_over_0.1": int(np.count_nonzero(dd > 0.1)), "real_nodes": int(real.sum()),
         }
     return out
@@ -106,10 +108,12 @@ def run_case_timing(n: int = 400) -> dict:
         subprocess.run(exe + base + ["--set", "solver.steps=5", "--out", f"{tmp}/warm"], check=True,
                        capture_output=True, cwd=ROOT)
         t0 = time.perf_counter()
-        proc = subprocess.run(exe + base + ["--out", f"{tmp}/run"], check=True, capture_output=True, text=True, cwd=ROOT)
+        proc = subprocess.run(exe + base + ["--out", f"{tmp}/run"], check=True, capture_output=True, text=True,
+                              cwd=ROOT)
         wall = time.perf_counter() - t0
         summary = json.loads((Path(tmp) / "run" / "summary.json").read_text())
-    return {"n": n, "command": f"icepd run cases/fracture.toml --set grid.nx={n} --set grid.ny={n} --quiet --no-figures",
+    cmd = f"icepd run cases/fracture.toml --set grid.nx={n} --set grid.ny={n} --quiet --no-figures"
+    return {"n": n, "command": cmd,
             "wall_seconds": wall, "solver_seconds": summary.get("solver_seconds"),
             "steps": summary.get("steps"), "broken_bonds": summary.get("broken_bonds"),
             "bond_updates_per_second": summary.get("bond_updates_per_second"), "stdout": proc.stdout.strip()}
@@ -126,14 +130,16 @@ def main(argv=None) -> int:
     sizes = [40, 60] if args.quick else [100, 200, 400]
     scale_sizes = [40, 60] if args.quick else [75, 100, 150, 200, 300, 400]
     say(f"bench sizes {sizes} ...")
-    recs = bench.run_sizes(sizes, args.quick, lambda r: say(f"  N={r['n']}: {r['step_bond_updates_per_s'] / 1e6:.0f} Mbond/s"))
+    recs = bench.run_sizes(sizes, args.quick,
+                           lambda r: say(f"  N={r['n']}: {r['step_bond_updates_per_s'] / 1e6:.0f} Mbond/s"))
     say(f"scaling sizes {scale_sizes}, 1 and 2 threads ...")
     scal = bench.scaling(scale_sizes, steps=20 if args.quick else 100, rounds=2 if args.quick else 3,
                          progress=lambda r: say(f"  N={r['n']} threads={r['threads']}: {r['ms_per_step']:.2f} ms/step"))
     say("precision study ...")
     prec = precision_study(60 if args.quick else 200, 200 if args.quick else 2500)
-    result = {"machine": {"cpu": recs[0]["cpu"], "cores": recs[0]["cores"], "threading_layer": recs[0]["threading_layer"],
-                          "numba_threads": recs[0]["numba_threads"]},
+    r0 = recs[0]
+    result = {"machine": {"cpu": r0["cpu"], "cores": r0["cores"], "threading_layer": r0["threading_layer"],
+                          "numba_threads": r0["numba_threads"]},
               "command": "python benchmarks/run.py" + (" --quick" if args.quick else ""),
               "bench": recs, "scaling": scal, "precision": prec}
     if args.run_case:
@@ -148,7 +154,8 @@ def main(argv=None) -> int:
     if prec:
         print(f"float32 and a float64 round-off twin (gather kernel) against float64, N = {prec['n']}, "
               f"{prec['steps']} steps ({prec['broken_bonds_float64']} bonds broken in float64):\n")
-        print("| run | ms/step | u max diff / max u | u rms diff / rms u | broken bonds | damage mean diff | nodes with damage diff > 0.1 |")
+        print("| run | ms/step | u max diff / max u | u rms diff / rms u | broken bonds | damage mean diff "
+              "| nodes with damage diff > 0.1 |")
         print("|---|---:|---:|---:|---:|---:|---:|")
         for label in ("float32", "float64_gather"):
             r = prec[label]

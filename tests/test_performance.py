@@ -165,8 +165,9 @@ def reference_dynamic(model, dt, steps, linear, history_every):
 
     elastic, dissipated, broken = force()
     acc = np.where(free, (f + body) / rho, 0.0)
-    work, hist = 0.0, {"elastic_energy": [elastic], "kinetic_energy": [0.5 * rho * volume * np.sum(np.where(free, v * v, 0))],
-                       "external_work": [0.0], "dissipated_energy": [dissipated], "broken_bonds": [broken]}
+    kinetic = 0.5 * rho * volume * np.sum(np.where(free, v * v, 0))
+    work, hist = 0.0, {"elastic_energy": [elastic], "kinetic_energy": [kinetic], "external_work": [0.0],
+                       "dissipated_energy": [dissipated], "broken_bonds": [broken]}
     for step in range(1, steps + 1):
         v += 0.5 * dt * acc
         du = dt * v
@@ -315,7 +316,8 @@ def test_float32_solvers_track_float64(linear):
     # tolerance its solution is as close to the exact one as the float64 solution
     static = build_model(make_case(UNIAXIAL, **{"grid.nx": 24, "grid.ny": 24}))
     exact = solve_static(static, linear=linear, tolerance=1e-10, quiet=True).u
-    s64, s32 = (solve_static(static, linear=linear, tolerance=1e-5, quiet=True, precision=p) for p in ("float64", "float32"))
+    s64, s32 = (solve_static(static, linear=linear, tolerance=1e-5, quiet=True, precision=p)
+                for p in ("float64", "float32"))
     assert s32.converged
     err64, err32 = (np.abs(s.u - exact).max() / np.abs(exact).max() for s in (s64, s32))
     assert err32 < 2 * err64 + 1e-6

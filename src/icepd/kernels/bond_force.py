@@ -104,7 +104,9 @@ def _pair_row(iy, k, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y
             for t in range(n):
                 cd = code[k, iy, ix0 + t]
                 c = c_table[cd]
-                s = (ex * (ux[jy, jx0 + t] - ux[iy, ix0 + t]) + ey * (uy[jy, jx0 + t] - uy[iy, ix0 + t])) * inv_len * inv_len
+                etax = ux[jy, jx0 + t] - ux[iy, ix0 + t]
+                etay = uy[jy, jx0 + t] - uy[iy, ix0 + t]
+                s = (ex * etax + ey * etay) * inv_len * inv_len
                 brk = s > s0_table[cd]
                 cnt += brk
                 f = 0.0 if brk else c * s * wv
@@ -142,7 +144,9 @@ def _pair_row(iy, k, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y
             for t in range(n):
                 cd = code[k, iy, ix0 + t]
                 c = c_table[cd]
-                s = (ex * (ux[jy, jx0 + t] - ux[iy, ix0 + t]) + ey * (uy[jy, jx0 + t] - uy[iy, ix0 + t])) * inv_len * inv_len
+                etax = ux[jy, jx0 + t] - ux[iy, ix0 + t]
+                etay = uy[jy, jx0 + t] - uy[iy, ix0 + t]
+                s = (ex * etax + ey * etay) * inv_len * inv_len
                 brk = s > s0_table[cd]
                 cnt += brk
                 f = 0.0 if brk else c * s * wv
@@ -193,7 +197,9 @@ def _pair_break(iy, k, kk, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x
     for t in range(n):
         cd = code[k, iy, ix0 + t]
         if linear:
-            s = (ex * (ux[jy, jx0 + t] - ux[iy, ix0 + t]) + ey * (uy[jy, jx0 + t] - uy[iy, ix0 + t])) * inv_len * inv_len
+            etax = ux[jy, jx0 + t] - ux[iy, ix0 + t]
+            etay = uy[jy, jx0 + t] - uy[iy, ix0 + t]
+            s = (ex * etax + ey * etay) * inv_len * inv_len
         else:
             yx = ex + (ux[jy, jx0 + t] - ux[iy, ix0 + t])
             yy = ey + (uy[jy, jx0 + t] - uy[iy, ix0 + t])
@@ -207,7 +213,8 @@ def _pair_break(iy, k, kk, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x
 
 @njit(inline="always", boundscheck=False)
 def _pair_block(b, first_phase, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len, weight_volume,
-                half, opposite, linear, want_energy, fx, fy, escr, tx, ty, row_energy, row_broken_energy, row_broken_count):
+                half, opposite, linear, want_energy, fx, fy, escr, tx, ty, row_energy, row_broken_energy,
+                row_broken_count):
     ny = ux.shape[0]
     nx = ux.shape[1]
     r0 = b * BLOCK
@@ -318,7 +325,9 @@ def _pair_row32(iy, k, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi
             for t in range(n):
                 cd = code[k, iy, ix0 + t]
                 c = c_table[cd]
-                s = (ex * _flush32(ux[jy, jx0 + t] - ux[iy, ix0 + t]) + ey * _flush32(uy[jy, jx0 + t] - uy[iy, ix0 + t])) * inv_l2
+                etax = _flush32(ux[jy, jx0 + t] - ux[iy, ix0 + t])
+                etay = _flush32(uy[jy, jx0 + t] - uy[iy, ix0 + t])
+                s = (ex * etax + ey * etay) * inv_l2
                 brk = s > s0_table[cd]
                 flag[iy, t] = brk
                 g = _F0 if brk else c * s * wv_len
@@ -353,7 +362,9 @@ def _pair_row32(iy, k, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi
             for t in range(n):
                 cd = code[k, iy, ix0 + t]
                 c = c_table[cd]
-                s = (ex * _flush32(ux[jy, jx0 + t] - ux[iy, ix0 + t]) + ey * _flush32(uy[jy, jx0 + t] - uy[iy, ix0 + t])) * inv_l2
+                etax = _flush32(ux[jy, jx0 + t] - ux[iy, ix0 + t])
+                etay = _flush32(uy[jy, jx0 + t] - uy[iy, ix0 + t])
+                s = (ex * etax + ey * etay) * inv_l2
                 brk = s > s0_table[cd]
                 flag[iy, t] = brk
                 g = _F0 if brk else c * s * wv_len
@@ -510,7 +521,9 @@ def _gather_row(iy, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y,
             for t in range(n):
                 cd = code[k, iy, ix0 + t]
                 c = c_table[cd]
-                s = (ex * (ux[jy, jx0 + t] - ux[iy, ix0 + t]) + ey * (uy[jy, jx0 + t] - uy[iy, ix0 + t])) * inv_len * inv_len
+                etax = ux[jy, jx0 + t] - ux[iy, ix0 + t]
+                etay = uy[jy, jx0 + t] - uy[iy, ix0 + t]
+                s = (ex * etax + ey * etay) * inv_len * inv_len
                 brk = s > s0_table[cd]
                 cnt += brk
                 f = 0.0 if brk else c * s * wv
@@ -538,7 +551,9 @@ def _gather_row(iy, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y,
             for t in range(n):
                 cd = code[k, iy, ix0 + t]
                 if linear:
-                    s = (ex * (ux[jy, jx0 + t] - ux[iy, ix0 + t]) + ey * (uy[jy, jx0 + t] - uy[iy, ix0 + t])) * inv_len * inv_len
+                    etax = ux[jy, jx0 + t] - ux[iy, ix0 + t]
+                    etay = uy[jy, jx0 + t] - uy[iy, ix0 + t]
+                    s = (ex * etax + ey * etay) * inv_len * inv_len
                 else:
                     yx = ex + (ux[jy, jx0 + t] - ux[iy, ix0 + t])
                     yy = ey + (uy[jy, jx0 + t] - uy[iy, ix0 + t])

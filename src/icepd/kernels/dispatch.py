@@ -16,7 +16,7 @@ import numba
 from . import bond_force, bond_state, integrate
 
 #: directed bonds below which a problem runs on one thread
-PARALLEL_MIN_BONDS = 200_000
+PARALLEL_MIN_BONDS = 120_000
 
 
 def threads_for(directed_bonds: int) -> int:
@@ -41,6 +41,6 @@ def numba_threads(n: int):
 
 def all_kernels() -> tuple:
     """Every cached dispatcher (for the cache check)."""
-    return (bond_force.pair_forces, bond_force.pair_forces32, bond_force.gather_forces, integrate.kick_drift, integrate.masked_square_sum,
-            integrate.sparse_dot, integrate._row_totals, integrate.adr_measure, integrate.adr_update,
-            bond_state.damage_field)
+    return (bond_force.pair_forces, bond_force.pair_forces32, bond_force.gather_forces, integrate.kick_drift,
+            integrate.masked_square_sum, integrate.sparse_dot, integrate._row_totals, integrate.adr_measure,
+            integrate.adr_update, bond_state.damage_field)

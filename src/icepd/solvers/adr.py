@@ -69,6 +69,9 @@ def solve_static(model: Model, *, linear: bool = True, tolerance: float = 1e-6, 
 
     Each iteration is one force evaluation and two fused node passes
     (:func:`adr_measure`: local stiffness sums and residual; :func:`adr_update`).
+    ``precision="float32"`` evaluates forces in single precision; the
+    residual then stalls near 3e-6 and convergence takes more iterations,
+    so it suits only loose tolerances.
     """
     loads = model.loads
     free = loads.free

@@ -84,7 +84,12 @@ def solve_dynamic(model: Model, *, dt: float, steps: int, linear: bool = False, 
     Each step is one force evaluation (:class:`ForceField`, elastic energy
     only at history steps) and one fused node pass (:func:`kick_drift`: the
     closing half kick of this step, then, unless the state is recorded in
-    between, the opening half kick and drift of the next).
+    between, the opening half kick and drift of the next).  The result is the
+    same bit for bit on any number of threads.
+
+    ``precision="float32"`` evaluates bond forces in single precision (see
+    :class:`ForceField`); u, v and the energy bookkeeping stay float64, and
+    ``state.force`` seen by observers is then float32.
     """
     check_time_step(model, dt)
     loads = model.loads
