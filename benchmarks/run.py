@@ -99,6 +99,35 @@ def precision_study(n: int, steps: int) -> dict | None:
     return out
 
 
+def rate_during_fracture(n: int, steps: int = 2500, every: int = 100) -> dict:
+    """Bond updates per second over a whole fracture run, per window of ``every`` steps.
+
+    An observer stamps the wall clock at each history step, so the windows
+    with crack growth (bond breaking) can be compared with the elastic start.
+    """
+    import numpy as np
+
+    from icepd.solvers import solve_dynamic
+
+    case, model, _ = bench.build(n)
+    bench.time_dynamic(model, case.solver.dt, 3, 1)
+    bench.reset_bonds(model)
+    stamp = lambda model, state: {"wall": time.perf_counter()}  # noqa: E731
+    res = solve_dynamic(model, dt=case.solver.dt, steps=steps, breaking=True, history_every=every, quiet=True,
+                        observers=[stamp])
+    bench.reset_bonds(model)
+    h = res.history
+    wall, broken, step = np.diff(h["wall"]), np.diff(h["broken_bonds"]), np.diff(h["step"])
+    rate = model.bonds.directed_count * step / wall
+    crack = broken > 0
+    return {"n": n, "steps": steps, "window": every, "broken_bonds": int(h["broken_bonds"][-1]),
+            "whole_run_bond_updates_per_s": res.bond_updates_per_second,
+            "median_rate_elastic_windows": float(np.median(rate[~crack])) if (~crack).any() else None,
+            "median_rate_breaking_windows": float(np.median(rate[crack])) if crack.any() else None,
+            "windows": [{"end_step": int(e), "broken": int(b), "bond_updates_per_s": float(r)}
+                        for e, b, r in zip(h["step"][1:], broken, rate)]}
+
+
 def run_case_timing(n: int = 400) -> dict:
     """Wall time of ``icepd run cases/fracture.toml`` at N (cache warmed by a short run first)."""
     exe = [sys.executable, "-m", "icepd.cli"]
@@ -138,10 +167,12 @@ def main(argv=None) -> int:
     say("precision study ...")
     prec = precision_study(60 if args.quick else 200, 200 if args.quick else 2500)
     r0 = recs[0]
+    say("rate during a fracture run ...")
+    during = rate_during_fracture(60 if args.quick else 400, 200 if args.quick else 2500, 20 if args.quick else 100)
     result = {"machine": {"cpu": r0["cpu"], "cores": r0["cores"], "threading_layer": r0["threading_layer"],
                           "numba_threads": r0["numba_threads"]},
               "command": "python benchmarks/run.py" + (" --quick" if args.quick else ""),
-              "bench": recs, "scaling": scal, "precision": prec}
+              "bench": recs, "scaling": scal, "precision": prec, "during_fracture": during}
     if args.run_case:
         say("icepd run at N = 400 ...")
         result["run_case"] = run_case_timing(400)
@@ -151,6 +182,11 @@ def main(argv=None) -> int:
     print(bench.table(recs) + "\n")
     print("Scaling (dynamic step with breaking, from rest):\n")
     print(scaling_table(scal) + "\n")
+    med = lambda x: "-" if x is None else f"{x / 1e6:.0f}"  # noqa: E731
+    print(f"Whole fracture run, N = {during['n']}, {during['steps']} steps, {during['broken_bonds']} bonds broken: "
+          f"{during['whole_run_bond_updates_per_s'] / 1e6:.0f} Mbond/s; median over {during['window']}-step windows "
+          f"without breaking {med(during['median_rate_elastic_windows'])}, with breaking "
+          f"{med(during['median_rate_breaking_windows'])} Mbond/s\n")
     if prec:
         print(f"float32 and a float64 round-off twin (gather kernel) against float64, N = {prec['n']}, "
               f"{prec['steps']} steps ({prec['broken_bonds_float64']} bonds broken in float64):\n")
