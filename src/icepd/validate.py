@@ -25,6 +25,14 @@ Errors, per displacement component ``a`` over the real nodes::
     max_abs_error = max |u_a^PD - u_a^FEM|      (m)
     max_abs_fem   = max |u_a^FEM|               (m)
 
+With ``cauchy_born=True`` the PD solution is also compared with
+:func:`solve_cauchy_born`: a total-Lagrangian FEM of the lattice's own local
+energy ``W(F) = sum_k 1/4 c_k (|F n_k| - 1)^2 |xi_k| w_k V`` (the PD bond
+energy of a homogeneous deformation), geometrically nonlinear for a
+nonlinear case and linearised for a linear one.  At the paper's load
+(~6 % strain) linear FEM misses the geometric nonlinearity that nonlinear PD
+has; this reference does not (docs/validation.md).
+
 The case must be a static case with a +y traction on the top edge, the
 bottom edge clamped in both components by fixed virtual layers, nothing
 else held or driven and no pre-cracks: that is the problem the FEM
