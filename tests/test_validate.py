@@ -156,7 +156,7 @@ def test_cauchy_born_newton_reproduces_geometric_nonlinearity():
     """Coarse single grain: the Cauchy-Born FEM converges quadratically (4 Newton steps) and
     differs from the linear FEM by the geometric nonlinearity (measured u_x 12.6 %, u_y 2.3 %)."""
     from icepd.model import build_model
-    from icepd.validate import _solve_fem, field_errors, sample_fem, solve_cauchy_born
+    from icepd.validate import _solve_fem, field_errors, solve_cauchy_born
 
     case = load("single_grain", "grid.nx=30", "grid.ny=30", "solver.kinematics=nonlinear")
     model = build_model(case)
@@ -164,11 +164,11 @@ def test_cauchy_born_newton_reproduces_geometric_nonlinearity():
     assert iterations <= 6 and residual < 1e-10
     lin = _solve_fem(case, fem_stiffness(model), 600e6, 2 * case.dx)
     pts = np.array([[x, y] for x in np.linspace(0.1e-3, 1.1e-3, 6) for y in np.linspace(0.1e-3, 1.1e-3, 6)])
-    diff = field_errors(sample_fem(cb, pts), sample_fem(lin, pts))
+    diff = field_errors(cb.sample(pts), lin.sample(pts))
     assert 0.08 < diff["u_x"]["rel_l2"] < 0.18 and 0.01 < diff["u_y"]["rel_l2"] < 0.04
     # small load: the nonlinear solution scales back onto the linear one
     small, _, _ = solve_cauchy_born(model, 6e6, 2 * case.dx)
-    diff = field_errors(100 * sample_fem(small, pts), sample_fem(lin, pts))
+    diff = field_errors(100 * small.sample(pts), lin.sample(pts))
     assert diff["u_x"]["rel_l2"] < 0.015 and diff["u_y"]["rel_l2"] < 0.006
 
 

@@ -26,7 +26,9 @@ ICE_Q22 = 10.328e9
 #: Q12 is not given by the paper.  The two-family bond model can represent
 #: only Q66 = Q12 and Q22 = 3 Q12 (Cauchy relations of bond-based PD), so
 #: Q12 = Q66 = Q22 / 3 is the one choice for which c1 (Eq 10) and c2 (Eq 11)
-#: reproduce both Q11 and Q22 exactly.
+#: reproduce both Q11 and Q22 exactly.  (Real plane-stress ice from the same
+#: single-crystal constants of Gammon et al. 1983 has Q12 = 2.84 GPa and
+#: Q66 = 3.01 GPa; the constraint moves u_x by about 15%, docs/validation.md.)
 ICE_Q12 = ICE_Q22 / 3.0
 ICE_Q66 = ICE_Q12
 

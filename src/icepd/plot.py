@@ -23,10 +23,11 @@ def _plt():
 
 
 def grid_image(values: np.ndarray, grid_index: np.ndarray) -> np.ndarray:
-    """(N,) node values -> (NY, NX) image, NaN where there is no node."""
-    ny, nx = grid_index.max(axis=0) + 1
+    """(N,) node values -> image over the nodes' bounding box, NaN where there is no node."""
+    index = grid_index - grid_index.min(axis=0)  # a subset (e.g. real nodes only) keeps its place
+    ny, nx = index.max(axis=0) + 1
     img = np.full((ny, nx), np.nan)
-    img[grid_index[:, 0], grid_index[:, 1]] = values
+    img[index[:, 0], index[:, 1]] = values
     return img
 
 

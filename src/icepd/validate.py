@@ -49,17 +49,8 @@ import numpy as np
 from . import material
 from .case import Case, CaseError
 
-__all__ = ["validate", "check_case", "fem_stiffness", "sample_fem", "field_errors", "solve_cauchy_born"]
+__all__ = ["validate", "check_case", "fem_stiffness", "field_errors", "solve_cauchy_born"]
 
-#: Points per call of ``FemSolution.sample``: skfem's point finder costs
-#: memory ~ points x candidate elements, so sample in spatially compact chunks.
-SAMPLE_CHUNK = 256
-#: Sample points are moved by this fraction of the element size along a
-#: direction parallel to no element edge or diagonal.  PD nodes often lie
-#: exactly on the diagonals skfem uses to locate points in quads; there the
-#: finder can fail by round-off and fall back to testing every element.  The
-#: displacement is continuous, so the shift changes values by ~1e-9 relative.
-SAMPLE_NUDGE = 1e-9
 
 
 def check_case(case: Case) -> float:
@@ -98,17 +89,6 @@ def fem_stiffness(model):
         return lambda points: np.broadcast_to(q, (len(points), 3, 3))
     per_grain = np.array([material.rotated_stiffness(q, t) for t in model.grain_theta_snapped])
     return lambda points: per_grain[model.polycrystal.grain_of(points)]
-
-
-def sample_fem(solution, points: np.ndarray) -> np.ndarray:
-    """(N, 2) FEM displacements at (N, 2) points (m), robustly (see :data:`SAMPLE_NUDGE`)."""
-    pts = np.asarray(points, dtype=float)
-    shift = SAMPLE_NUDGE * solution.mesh_size * np.array([1.0, 0.37])
-    lx, ly = solution._extent
-    pts = np.clip(pts + shift, 0.0, [lx, ly])
-    if len(pts) == 0:
-        return np.zeros((0, 2))
-    return np.vstack([solution.sample(pts[i:i + SAMPLE_CHUNK]) for i in range(0, len(pts), SAMPLE_CHUNK)])
 
 
 def field_errors(u_pd: np.ndarray, u_fem: np.ndarray) -> dict:
@@ -274,7 +254,7 @@ def validate(case: Case, out: str | Path | None, quiet: bool = True, *, fem_mesh
     h = float(fem_mesh_size) if fem_mesh_size is not None else case.dx
     t0 = time.perf_counter()
     sol = _solve_fem(case, stiffness_at, traction, h)
-    u_fem = sample_fem(sol, x)
+    u_fem = sol.sample(x)
     fem_seconds = time.perf_counter() - t0
 
     report: dict = field_errors(u_pd, u_fem)
@@ -295,7 +275,7 @@ def validate(case: Case, out: str | Path | None, quiet: bool = True, *, fem_mesh
                  "q": {k: model.constants[k] for k in ("q11", "q22", "q12")} | {"q66": model.constants["q12"]}}
     if refinement:
         coarse = _solve_fem(case, stiffness_at, traction, 2.0 * h)
-        u_coarse = sample_fem(coarse, x)
+        u_coarse = coarse.sample(x)
         fem["refinement"] = {
             "coarse_mesh_size": coarse.mesh_size,
             "u_x": float(np.linalg.norm(u_coarse[:, 0] - u_fem[:, 0]) / np.linalg.norm(u_fem[:, 0])),
@@ -308,7 +288,7 @@ def validate(case: Case, out: str | Path | None, quiet: bool = True, *, fem_mesh
         t0 = time.perf_counter()
         linearised = case.solver.kinematics == "linear"
         cb, iterations, residual = solve_cauchy_born(model, traction, h, linearised=linearised)
-        u_cb = sample_fem(cb, x)
+        u_cb = cb.sample(x)
         report["cauchy_born_fem"] = {"linearised": linearised, "newton_iterations": iterations,
                                      "residual": residual, "seconds": time.perf_counter() - t0,
                                      **field_errors(u_pd, u_cb),
@@ -380,11 +360,11 @@ def plot_validation(model, x, gi, u_pd, u_fem, sol, out: Path, report: dict, cb=
     col, row = np.isclose(x[:, 0], xc), np.isclose(x[:, 1], yc)
     fine_y = np.linspace(0.0, p.ly, 401)
     fine_x = np.linspace(0.0, p.lx, 401)
-    fem_col = sample_fem(sol, np.column_stack([np.full_like(fine_y, xc), fine_y]))
-    fem_row = sample_fem(sol, np.column_stack([fine_x, np.full_like(fine_x, yc)]))
+    fem_col = sol.sample(np.column_stack([np.full_like(fine_y, xc), fine_y]))
+    fem_row = sol.sample(np.column_stack([fine_x, np.full_like(fine_x, yc)]))
     if cb is not None:
-        cb_col = sample_fem(cb, np.column_stack([np.full_like(fine_y, xc), fine_y]))
-        cb_row = sample_fem(cb, np.column_stack([fine_x, np.full_like(fine_x, yc)]))
+        cb_col = cb.sample(np.column_stack([np.full_like(fine_y, xc), fine_y]))
+        cb_row = cb.sample(np.column_stack([fine_x, np.full_like(fine_x, yc)]))
         cb_label = "FEM, lattice Cauchy-Born" + (" (linearised)" if kin == "linear" else " (nonlinear)")
     fig, axes = plt.subplots(2, 2, figsize=(11, 8), constrained_layout=True)
     step = max(1, int(col.sum()) // 50)

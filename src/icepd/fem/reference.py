@@ -55,6 +55,10 @@ _BOTTOMS = ("clamped", "roller")
 StiffnessFn = Callable[[np.ndarray], np.ndarray]
 
 
+SAMPLE_NUDGE = 1e-9
+SAMPLE_CHUNK = 256
+
+
 @dataclass(frozen=True)
 class FemSolution:
     """A solved plate.
@@ -87,7 +91,14 @@ class FemSolution:
         tol = 1e-9 * max(lx, ly)
         if np.any(pts < -tol) or np.any(pts[:, 0] > lx + tol) or np.any(pts[:, 1] > ly + tol):
             raise ValueError(f"points must lie inside the plate [0, {lx}] x [0, {ly}]")
-        pts = np.clip(pts, 0.0, [lx, ly])
+        # Points exactly on element edges or diagonals (PD nodes often are) can
+        # defeat skfem's element finder by round-off, which then tests every
+        # point against every element (many GiB): nudge them by 1e-9 of an
+        # element and probe in chunks.
+        pts = np.clip(pts + SAMPLE_NUDGE * self.mesh_size * np.array([1.0, 0.37]), 0.0, [lx, ly])
+        return np.vstack([self._probe(pts[i:i + SAMPLE_CHUNK]) for i in range(0, len(pts), SAMPLE_CHUNK)])
+
+    def _probe(self, pts: np.ndarray) -> np.ndarray:
         n = pts.shape[0]
         # probes() of a vector basis stacks components: rows [0, n) are u_x.
         values = self._basis.probes(pts.T) @ self._dofs
