@@ -9,7 +9,8 @@ Writes ``benchmarks/results.json`` and prints:
 3. float32 against float64 (speed, and displacement/damage differences after
    a fracture run), when the solvers offer ``precision="float32"``.
 
-Options: ``--quick`` (small sizes, for a smoke test), ``--run-case`` (also
+Options: ``--quick`` (small sizes, for a smoke test), ``--passes K`` (repeat
+everything K times, keep the fastest of each measurement), ``--run-case`` (also
 time ``icepd run cases/fracture.toml`` at N = 400, 2500 steps, in a
 subprocess with a warm cache), ``--out PATH``.
 
@@ -148,14 +149,8 @@ def run_case_timing(n: int = 400) -> dict:
             "bond_updates_per_second": summary.get("bond_updates_per_second"), "stdout": proc.stdout.strip()}
 
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--quick", action="store_true", help="small sizes (smoke test)")
-    ap.add_argument("--run-case", action="store_true", help="also time icepd run at N = 400 (about a minute)")
-    ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results.json"))
-    args = ap.parse_args(argv)
-    say = lambda msg: print(msg, file=sys.stderr, flush=True)  # noqa: E731
-
+def measure_all(args, say) -> dict:
+    """One pass of every measurement."""
     sizes = [40, 60] if args.quick else [100, 200, 400]
     scale_sizes = [40, 60] if args.quick else [75, 100, 150, 200, 300, 400]
     say(f"bench sizes {sizes} ...")
@@ -166,16 +161,58 @@ def main(argv=None) -> int:
                          progress=lambda r: say(f"  N={r['n']} threads={r['threads']}: {r['ms_per_step']:.2f} ms/step"))
     say("precision study ...")
     prec = precision_study(60 if args.quick else 200, 200 if args.quick else 2500)
-    r0 = recs[0]
     say("rate during a fracture run ...")
     during = rate_during_fracture(60 if args.quick else 400, 200 if args.quick else 2500, 20 if args.quick else 100)
+    r0 = recs[0]
     result = {"machine": {"cpu": r0["cpu"], "cores": r0["cores"], "threading_layer": r0["threading_layer"],
                           "numba_threads": r0["numba_threads"]},
-              "command": "python benchmarks/run.py" + (" --quick" if args.quick else ""),
               "bench": recs, "scaling": scal, "precision": prec, "during_fracture": during}
     if args.run_case:
         say("icepd run at N = 400 ...")
         result["run_case"] = run_case_timing(400)
+    return result
+
+
+def best_of(results: list[dict]) -> dict:
+    """Merge passes: per bench size and per (size, threads) the fastest record, the fastest of the rest."""
+    out = dict(results[0])
+    out["bench"] = [max((r["bench"][i] for r in results), key=lambda x: x["step_bond_updates_per_s"])
+                    for i in range(len(results[0]["bench"]))]
+    out["scaling"] = [min((r["scaling"][i] for r in results), key=lambda x: x["ms_per_step"])
+                      for i in range(len(results[0]["scaling"]))]
+    for i, rec in enumerate(out["scaling"]):  # speed-ups within the merged table
+        first = out["scaling"][i - 1] if rec["threads"] != 1 and i > 0 else None
+        for key in [k for k in rec if k.startswith("speedup_vs_")]:
+            rec[key] = first["ms_per_step"] / rec["ms_per_step"] if first else rec[key]
+    out["during_fracture"] = max((r["during_fracture"] for r in results),
+                                 key=lambda x: x["whole_run_bond_updates_per_s"])
+    if results[0].get("precision"):
+        out["precision"] = min((r["precision"] for r in results), key=lambda x: x["ms_per_step_float64"])
+    if "run_case" in results[0]:
+        out["run_case"] = min((r["run_case"] for r in results), key=lambda x: x["wall_seconds"])
+    out["passes"] = len(results)
+    out["step_bond_updates_per_s_by_pass"] = {str(rec["n"]): [r["bench"][i]["step_bond_updates_per_s"] for r in results]
+                                              for i, rec in enumerate(results[0]["bench"])}
+    return out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--quick", action="store_true", help="small sizes (smoke test)")
+    ap.add_argument("--run-case", action="store_true", help="also time icepd run at N = 400 (about a minute)")
+    ap.add_argument("--passes", type=int, default=1,
+                    help="repeat everything and keep the fastest of each measurement (shared machines)")
+    ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results.json"))
+    args = ap.parse_args(argv)
+    say = lambda msg: print(msg, file=sys.stderr, flush=True)  # noqa: E731
+
+    passes = []
+    for k in range(max(1, args.passes)):
+        say(f"pass {k + 1} of {args.passes}")
+        passes.append(measure_all(args, say))
+    result = best_of(passes)
+    result["command"] = " ".join(["python benchmarks/run.py"] + (argv if argv is not None else sys.argv[1:]))
+    recs, scal, prec, during = result["bench"], result["scaling"], result["precision"], result["during_fracture"]
     Path(args.out).write_text(json.dumps(result, indent=2) + "\n")
     print(f"# icepd benchmarks ({result['machine']['cpu']}, {result['machine']['cores']} cores, "
           f"numba {result['machine']['threading_layer']})\n")
