@@ -173,17 +173,41 @@ def measure_all(args, say) -> dict:
     return result
 
 
+ADR_KEYS = ("adr_iterations", "ms_per_adr_iteration", "adr_bond_updates_per_s", "adr_linear_bond_updates_per_s")
+NUMPY_KEYS = ("numpy_ms_per_step", "numpy_bond_updates_per_s", "numpy_max_rel_diff", "numpy_matches")
+
+
 def best_of(results: list[dict]) -> dict:
-    """Merge passes: per bench size and per (size, threads) the fastest record, the fastest of the rest."""
+    """Merge passes, keeping the fastest measurement of each kind.
+
+    Per bench size: the step, ADR and NumPy figures each from the pass where
+    they were fastest (``speedup_vs_numpy`` recomputed), peak RSS from the
+    first pass (later passes inherit the first pass's peak).  Per (size,
+    threads) of the scaling table, the fastest pass (speed-ups recomputed).
+    """
     out = dict(results[0])
-    out["bench"] = [max((r["bench"][i] for r in results), key=lambda x: x["step_bond_updates_per_s"])
-                    for i in range(len(results[0]["bench"]))]
-    out["scaling"] = [min((r["scaling"][i] for r in results), key=lambda x: x["ms_per_step"])
-                      for i in range(len(results[0]["scaling"]))]
-    for i, rec in enumerate(out["scaling"]):  # speed-ups within the merged table
-        first = out["scaling"][i - 1] if rec["threads"] != 1 and i > 0 else None
+    bench_recs = []
+    for i in range(len(results[0]["bench"])):
+        cands = [r["bench"][i] for r in results]
+        rec = dict(max(cands, key=lambda x: x["step_bond_updates_per_s"]))
+        if "adr_bond_updates_per_s" in rec:
+            best = max(cands, key=lambda x: x["adr_bond_updates_per_s"])
+            rec.update({k: best[k] for k in ADR_KEYS if k in best})
+        if "numpy_bond_updates_per_s" in rec:
+            best = max(cands, key=lambda x: x["numpy_bond_updates_per_s"])
+            rec.update({k: best[k] for k in NUMPY_KEYS if k in best})
+            rec["speedup_vs_numpy"] = rec["numpy_ms_per_step"] / rec["ms_per_step"]
+            rec["numpy_matches"] = all(c["numpy_matches"] for c in cands)
+        rec["peak_rss_bytes"] = cands[0]["peak_rss_bytes"]
+        bench_recs.append(rec)
+    out["bench"] = bench_recs
+    scal = [dict(min((r["scaling"][i] for r in results), key=lambda x: x["ms_per_step"]))
+            for i in range(len(results[0]["scaling"]))]
+    single = {rec["n"]: rec["ms_per_step"] for rec in scal if rec["threads"] == 1}
+    for rec in scal:
         for key in [k for k in rec if k.startswith("speedup_vs_")]:
-            rec[key] = first["ms_per_step"] / rec["ms_per_step"] if first else rec[key]
+            rec[key] = single[rec["n"]] / rec["ms_per_step"]
+    out["scaling"] = scal
     out["during_fracture"] = max((r["during_fracture"] for r in results),
                                  key=lambda x: x["whole_run_bond_updates_per_s"])
     if results[0].get("precision"):
@@ -191,8 +215,13 @@ def best_of(results: list[dict]) -> dict:
     if "run_case" in results[0]:
         out["run_case"] = min((r["run_case"] for r in results), key=lambda x: x["wall_seconds"])
     out["passes"] = len(results)
-    out["step_bond_updates_per_s_by_pass"] = {str(rec["n"]): [r["bench"][i]["step_bond_updates_per_s"] for r in results]
-                                              for i, rec in enumerate(results[0]["bench"])}
+    out["by_pass"] = {
+        "step_bond_updates_per_s": {str(rec["n"]): [r["bench"][i]["step_bond_updates_per_s"] for r in results]
+                                    for i, rec in enumerate(results[0]["bench"])},
+        "run_case_wall_seconds": [r["run_case"]["wall_seconds"] for r in results if "run_case" in r],
+        "whole_fracture_run_bond_updates_per_s": [r["during_fracture"]["whole_run_bond_updates_per_s"]
+                                                  for r in results],
+    }
     return out
 
 
