@@ -31,6 +31,7 @@ import numpy as np
 from scipy import ndimage, optimize
 
 from .bonds import KIND_GRAIN_BOUNDARY, damage
+from .kernels.bond_state import damage as fast_damage
 from .model import Model
 
 DAMAGE_THRESHOLD = 0.35
@@ -123,7 +124,7 @@ class FractureObserver:
             out[f"reaction_{edge}_x"] = float(state.force[0][mask].sum()) * self.volume
             out[f"reaction_{edge}_y"] = float(state.force[1][mask].sum()) * self.volume
         if self.tips:
-            damaged = (damage(model.lattice, model.bonds) > DAMAGE_THRESHOLD) & self.real
+            damaged = (fast_damage(model.lattice, model.bonds) > DAMAGE_THRESHOLD) & self.real
             labels, _ = ndimage.label(damaged, structure=np.ones((3, 3), dtype=int))
             for i, (tip, near, ahead) in enumerate(zip(self.tips, self.notch_nodes, self.ahead)):
                 ids = np.unique(labels[near & damaged])
