@@ -163,3 +163,13 @@ def test_failed_run_leaves_no_complete_looking_directory(tmp_path, monkeypatch):
 def test_shipped_cases_are_valid(name):
     case = load_case(ROOT / "cases" / name)
     assert case.grid.nx > 0
+
+
+def test_precision_key(tmp_path, capsys):
+    case = load_case(write(tmp_path, TINY_DYNAMIC), ["solver.precision=float32"])
+    assert case.solver.precision == "float32"
+    result = __import__("icepd").run(case, None)
+    assert result.summary["kind"] == "dynamic" and np.all(np.isfinite(result.u))
+    static = write(tmp_path, dump_toml({**UNIAXIAL, "grid": {"nx": 20, "ny": 20}}), "static.toml")
+    assert main(["info", str(static), "--set", "solver.precision=float32"]) == 2
+    assert "solver.tolerance" in capsys.readouterr().err

@@ -110,6 +110,8 @@ class SolverSpec:
     check_every: int = _spec(20, kind=int, check=lambda v: (v >= 1, "must be >= 1"))
     history_every: int = _spec(10, kind=int, check=lambda v: (v >= 1, "must be >= 1"))
     snapshot_every: int = _spec(0, kind=int, check=_non_negative, doc="0: no snapshots")
+    precision: str = _spec("float64", kind=str, allowed=("float64", "float32"),
+                           doc="force kernel precision; float32 is faster for dynamics, not for static solves")
 
 
 @dataclass(frozen=True)
@@ -295,6 +297,9 @@ def _check_consistency(case: Case) -> None:
         for key in ("dt", "steps"):
             if getattr(s, key) is None:
                 raise CaseError(f"solver.{key}: required for solver.kind = 'dynamic'")
+    if s.kind == "static" and s.precision == "float32" and s.tolerance < 1e-5:
+        raise CaseError(f"solver.tolerance: {s.tolerance:g} is below what float32 ADR reaches (its residual "
+                        "stalls near 3e-6); use solver.tolerance >= 1e-5 or solver.precision = 'float64'")
     if s.kind == "static" and not any(bc.type == "traction" for bc in case.bc):
         raise CaseError("bc: solver.kind = 'static' needs a load: add a [[bc]] with type = 'traction'")
     if m.model == "ice":

@@ -79,14 +79,15 @@ def run(case: Case, out: str | Path | None = None, *, quiet: bool = True, observ
         check_time_step(model, s.dt)
         res = solve_dynamic(model, dt=s.dt, steps=s.steps, linear=linear, breaking=case.breaking,
                             history_every=s.history_every, snapshot_every=s.snapshot_every,
-                            observers=[FractureObserver(model), *observers], quiet=quiet)
+                            observers=[FractureObserver(model), *observers], quiet=quiet,
+                            precision=s.precision)
         v, history, snapshots = res.v, res.history, res.snapshots
         summary.update(steps=s.steps, dt=s.dt, final_time=s.steps * s.dt,
                        energy_balance_error=energy_balance_error(history))
         summary.update(fracture_measures(model, history))
     else:
         res = solve_static(model, linear=linear, tolerance=s.tolerance, max_iterations=s.max_iterations,
-                           check_every=s.check_every, quiet=quiet)
+                           check_every=s.check_every, quiet=quiet, precision=s.precision)
         v, history, snapshots = np.zeros_like(res.u), res.history, []
         summary.update(converged=res.converged, iterations=res.iterations, residual=res.residual,
                        tolerance=s.tolerance)
