@@ -366,34 +366,34 @@ def plot_validation(model, x, gi, u_pd, u_fem, sol, out: Path, report: dict, cb=
         cb_col = cb.sample(np.column_stack([np.full_like(fine_y, xc), fine_y]))
         cb_row = cb.sample(np.column_stack([fine_x, np.full_like(fine_x, yc)]))
         cb_label = "FEM, lattice Cauchy-Born" + (" (linearised)" if kin == "linear" else " (nonlinear)")
+    else:
+        cb_label = None
     fig, axes = plt.subplots(2, 2, figsize=(11, 8), constrained_layout=True)
     step = max(1, int(col.sum()) // 50)
+    stepr = max(1, int(row.sum()) // 50)
     for a, name in enumerate(("u_x", "u_y")):
-        ax = axes[a, 0]
-        order = np.argsort(x[col, 1])
-        ax.plot(fine_y * 1e3, fem_col[:, a] * 1e6, "k-", lw=1.2, label="FEM (linear)")
-        if cb is not None:
-            ax.plot(fine_y * 1e3, cb_col[:, a] * 1e6, "C0--", lw=1.2, label=cb_label)
-        ax.plot(x[col, 1][order][::step] * 1e3, u_pd[col, a][order][::step] * 1e6, "o", ms=3.5, mfc="none",
-                color="C3", label=f"PD ({kin})")
-        ax.set_xlabel("y (mm)")
-        ax.set_ylabel(f"{name} (µm)")
-        ax.set_title(f"{name} along the vertical centre line x = {xc * 1e3:.4g} mm")
-        ax.legend()
-        ax = axes[a, 1]
-        order = np.argsort(x[row, 0])
-        ax.plot(fine_x * 1e3, fem_row[:, a] * 1e6, "k-", lw=1.2, label="FEM (linear)")
-        if cb is not None:
-            ax.plot(fine_x * 1e3, cb_row[:, a] * 1e6, "C0--", lw=1.2, label=cb_label)
-        stepr = max(1, int(row.sum()) // 50)
-        ax.plot(x[row, 0][order][::stepr] * 1e3, u_pd[row, a][order][::stepr] * 1e6, "o", ms=3.5, mfc="none",
-                color="C3", label=f"PD ({kin})")
-        ax.set_xlabel("x (mm)")
-        ax.set_ylabel(f"{name} (µm)")
-        ax.set_title(f"{name} along the horizontal centre line y = {yc * 1e3:.4g} mm")
-        ax.legend()
+        _profile_panel(axes[a, 0], fine_y, fem_col[:, a], cb_col[:, a] if cb is not None else None, cb_label,
+                       x[col, 1], u_pd[col, a], step, kin, name, "y",
+                       f"{name} along the vertical centre line x = {xc * 1e3:.4g} mm")
+        _profile_panel(axes[a, 1], fine_x, fem_row[:, a], cb_row[:, a] if cb is not None else None, cb_label,
+                       x[row, 0], u_pd[row, a], stepr, kin, name, "x",
+                       f"{name} along the horizontal centre line y = {yc * 1e3:.4g} mm")
     fig.suptitle(f"{case.name}: PD vs FEM along the centre lines")
     paths.append(out / "profiles.png")
     fig.savefig(paths[-1], dpi=110)
     plt.close(fig)
     return paths
+
+
+def _profile_panel(ax, fine, fem_vals, cb_vals, cb_label, pd_pos, pd_vals, step, kin, name, axis, title):
+    """One centre-line profile: FEM (and Cauchy-Born FEM) as lines, every ``step``-th PD node as markers (µm)."""
+    order = np.argsort(pd_pos)
+    ax.plot(fine * 1e3, fem_vals * 1e6, "k-", lw=1.2, label="FEM (linear)")
+    if cb_vals is not None:
+        ax.plot(fine * 1e3, cb_vals * 1e6, "C0--", lw=1.2, label=cb_label)
+    ax.plot(pd_pos[order][::step] * 1e3, pd_vals[order][::step] * 1e6, "o", ms=3.5, mfc="none",
+            color="C3", label=f"PD ({kin})")
+    ax.set_xlabel(f"{axis} (mm)")
+    ax.set_ylabel(f"{name} (µm)")
+    ax.set_title(title)
+    ax.legend()

@@ -20,36 +20,22 @@ _SUM_MATH = {"reassoc"}
 def _kick_drift_row(iy, u, v, f, body, free, has_body, inv_rho, hdt, dt, kicks, drift, u_single, single):
     nx = u.shape[2]
     for c in range(u.shape[0]):
-        if has_body:
-            for ix in range(nx):
-                a = (f[c, iy, ix] + body[c, iy, ix]) * inv_rho
-                a = a if free[c, iy, ix] != 0 else 0.0
-                vv = v[c, iy, ix]
-                if kicks >= 1:
-                    vv = vv + hdt * a
-                if kicks >= 2:
-                    vv = vv + hdt * a
-                v[c, iy, ix] = vv
-                if drift:
-                    uu = u[c, iy, ix] + dt * vv
-                    u[c, iy, ix] = uu
-                    if single:
-                        u_single[c, iy, ix] = uu
-        else:
-            for ix in range(nx):
-                a = f[c, iy, ix] * inv_rho
-                a = a if free[c, iy, ix] != 0 else 0.0
-                vv = v[c, iy, ix]
-                if kicks >= 1:
-                    vv = vv + hdt * a
-                if kicks >= 2:
-                    vv = vv + hdt * a
-                v[c, iy, ix] = vv
-                if drift:
-                    uu = u[c, iy, ix] + dt * vv
-                    u[c, iy, ix] = uu
-                    if single:
-                        u_single[c, iy, ix] = uu
+        for ix in range(nx):
+            # the body force is read only when there is one (loop-invariant branch)
+            load = f[c, iy, ix] + body[c, iy, ix] if has_body else f[c, iy, ix]
+            a = load * inv_rho
+            a = a if free[c, iy, ix] != 0 else 0.0
+            vv = v[c, iy, ix]
+            if kicks >= 1:
+                vv = vv + hdt * a
+            if kicks >= 2:
+                vv = vv + hdt * a
+            v[c, iy, ix] = vv
+            if drift:
+                uu = u[c, iy, ix] + dt * vv
+                u[c, iy, ix] = uu
+                if single:
+                    u_single[c, iy, ix] = uu
 
 
 @njit(parallel=True, cache=True, boundscheck=False)
