@@ -131,3 +131,25 @@ def test_damage_hand_cases():
     cracked = build_bonds(lat, law, [((0.5, 1.0), (0.5, 0.5))])
     phi_c = damage(lat, cracked)
     assert phi_c[9, 4] > 0 and phi_c[0, 4] == 0
+
+
+def test_compress_numbers_classes_in_lexicographic_order_like_unique():
+    """Codes index the sorted distinct (c, s0, kind) rows, as np.unique(axis=0) would number them."""
+    from icepd.bonds import KIND_NONE, compress
+
+    rng = np.random.default_rng(3)
+    shape = (6, 9, 11)
+    c = rng.choice([2.0, 1.0, 3.5], shape)
+    s0 = rng.choice([np.inf, 0.2, 0.1], shape)
+    kind = rng.choice([KIND_NONE, 1, 2, 3], shape).astype(np.int8)
+    geometric = np.ones(shape, dtype=bool)
+    b = compress(c, s0, kind, geometric=geometric, cut=np.zeros(shape, dtype=bool))
+    alive = kind != KIND_NONE
+    rows = np.column_stack([c[alive], s0[alive], kind[alive].astype(float)])
+    table, inverse = np.unique(rows, axis=0, return_inverse=True)
+    np.testing.assert_array_equal(b.code[alive], inverse.ravel() + 1)
+    assert np.all(b.code[~alive] == 0)
+    np.testing.assert_array_equal(b.c_table[1:], table[:, 0])
+    np.testing.assert_array_equal(b.s0_table[1:], table[:, 1])
+    np.testing.assert_array_equal(b.kind_table[1:], table[:, 2].astype(np.int8))
+    assert b.c_table[0] == 0.0 and b.s0_table[0] == np.inf and b.kind_table[0] == KIND_NONE

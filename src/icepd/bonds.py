@@ -203,24 +203,28 @@ def assign_bonds(lattice: Lattice, law: BondLaw, cut: np.ndarray, no_fail: np.nd
 
 
 def compress(c: np.ndarray, s0: np.ndarray, kind: np.ndarray, geometric: np.ndarray, cut: np.ndarray) -> BondSet:
-    """Turn per-bond (c, s0, kind) into class codes and tables (code 0 = no bond)."""
+    """Turn per-bond (c, s0, kind) into class codes and tables (code 0 = no bond).
+
+    Classes are numbered 1, 2, ... in lexicographic order of (c, s0, kind).
+    """
+    from .kernels.bond_state import first_seen_classes
+
     alive = kind != KIND_NONE
-    # factorise each column, then the combined integer key (np.unique over rows is slow)
-    c_vals, c_id = np.unique(c[alive], return_inverse=True)
-    s_vals, s_id = np.unique(s0[alive], return_inverse=True)
-    k_vals, k_id = np.unique(kind[alive], return_inverse=True)
-    key = (c_id.astype(np.int64) * len(s_vals) + s_id) * len(k_vals) + k_id
-    keys, inverse = np.unique(key, return_inverse=True)
-    k_part = keys % len(k_vals)
-    s_part = (keys // len(k_vals)) % len(s_vals)
-    c_part = keys // (len(k_vals) * len(s_vals))
-    table = np.column_stack([c_vals[c_part], s_vals[s_part], k_vals[k_part].astype(float)])
+    seen = np.empty(c.size, dtype=np.int64)
+    c_vals, s_vals, k_vals = first_seen_classes(np.ascontiguousarray(c, dtype=np.float64).ravel(),
+                                                np.ascontiguousarray(s0, dtype=np.float64).ravel(),
+                                                np.ascontiguousarray(kind, dtype=np.int8).ravel(),
+                                                np.ascontiguousarray(alive).ravel(), seen)
+    order = np.lexsort((k_vals, s_vals, c_vals))
+    table = np.column_stack([c_vals[order], s_vals[order], k_vals[order].astype(float)])
+    rank = np.empty(len(order) + 1, dtype=np.int64)
+    rank[order] = np.arange(1, len(order) + 1)
+    rank[-1] = 0  # seen == -1: no bond
     n_classes = len(table) + 1
     dtype = np.uint8 if n_classes <= 256 else np.uint16
     if n_classes > 65536:
         raise ValueError(f"too many distinct bond classes ({n_classes})")
-    code = np.zeros(c.shape, dtype=dtype)
-    code[alive] = (inverse.ravel() + 1).astype(dtype)
+    code = rank.astype(dtype)[seen].reshape(c.shape)
     c_table = np.concatenate([[0.0], table[:, 0]])
     s0_table = np.concatenate([[np.inf], table[:, 1]])
     kind_table = np.concatenate([[KIND_NONE], table[:, 2]]).astype(np.int8)

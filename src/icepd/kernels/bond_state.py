@@ -1,4 +1,10 @@
-"""Fast damage field for observers and snapshots.
+"""Bond-state kernels: the class factorisation of model building, the damage field.
+
+:func:`first_seen_classes` numbers the distinct ``(c, s0, kind)`` triples of
+the bonds in one pass (a hash table; ``np.unique`` sorts 4.5 million bonds
+four times and took 2 s at N = 400).
+
+Fast damage field for observers and snapshots.
 
 At N = 400 :func:`icepd.bonds.damage` builds (K, NY, NX) float64 temporaries
 and takes ~40-80 ms, as long as 10-15 solver steps, at every history step of
@@ -9,7 +15,10 @@ parallel over rows, and gives the same result bit for bit (~4 ms).
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, prange
+from numba import njit, prange, types
+from numba.typed import Dict, List
+
+_CLASS_KEY = types.Tuple((types.float64, types.float64, types.int64))
 
 
 @njit(parallel=True, cache=True, boundscheck=False)
@@ -40,3 +49,43 @@ def damage(lattice, bonds, code: np.ndarray | None = None) -> np.ndarray:
     out = np.empty(lattice.shape)
     weight = np.ascontiguousarray(lattice.stencil.weight, dtype=np.float64)
     return damage_field(code, bonds.geometric, weight, out)
+
+
+@njit(cache=True, boundscheck=False)
+def first_seen_classes(c, s0, kind, alive, out):
+    """Number the distinct ``(c, s0, kind)`` triples of the ``alive`` bonds in first-seen order.
+
+    ``c, s0`` (M,) float64, ``kind`` (M,) int8, ``alive`` (M,) bool, all flat
+    views of the (K, NY, NX) bond arrays; ``out`` (M,) int64 receives each
+    alive bond's class number (0, 1, ...; -1 where not alive).  Returns the
+    classes' ``c``, ``s0`` (float64) and ``kind`` (int64) arrays.
+    Neighbouring bonds mostly share a class, so the last class is checked
+    before the hash table.
+    """
+    table = Dict.empty(key_type=_CLASS_KEY, value_type=types.int64)
+    cs = List.empty_list(types.float64)
+    ss = List.empty_list(types.float64)
+    ks = List.empty_list(types.int64)
+    last = -1
+    last_c, last_s, last_k = 0.0, 0.0, 0
+    for m in range(c.shape[0]):
+        if not alive[m]:
+            out[m] = -1
+            continue
+        cm, sm, km = c[m], s0[m], np.int64(kind[m])
+        if last < 0 or cm != last_c or sm != last_s or km != last_k:
+            key = (cm, sm, km)
+            last = table.get(key, -1)
+            if last < 0:
+                last = len(cs)
+                table[key] = last
+                cs.append(cm)
+                ss.append(sm)
+                ks.append(km)
+            last_c, last_s, last_k = cm, sm, km
+        out[m] = last
+    n = len(cs)
+    c_out, s_out, k_out = np.empty(n), np.empty(n), np.empty(n, dtype=np.int64)
+    for i in range(n):
+        c_out[i], s_out[i], k_out[i] = cs[i], ss[i], ks[i]
+    return c_out, s_out, k_out
