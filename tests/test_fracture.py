@@ -95,6 +95,23 @@ def test_grain_boundary_share_counts_cross_grain_bonds():
     assert np.array_equal(kinds == KIND_GRAIN_BOUNDARY, alive & (g_j != model.grain[None]))
 
 
+def test_broken_by_class_counts_pairs_broken_since_t0():
+    """The compiled census agrees with NumPy masks; pre-crack bonds are not counted."""
+    from icepd.metrics import broken_by_class
+
+    model = build_model(fracture_case(40))
+    b = model.bonds
+    rng = np.random.default_rng(5)
+    pick = (rng.random(b.code.shape) < 0.02) & (b.code != 0)
+    b.code[pick | model.lattice.stencil.mirror(pick)] = 0  # break both copies of each picked bond
+    broken = (b.initial_code != 0) & (b.code == 0)
+    gb = b.kind_table[b.initial_code] == KIND_GRAIN_BOUNDARY
+    n_gb, n_int = broken_by_class(model)
+    assert n_gb == np.count_nonzero(broken & gb) // 2 > 0
+    assert n_int == np.count_nonzero(broken & ~gb) // 2 > 0
+    assert np.count_nonzero(b.precrack_cut) > 0  # cut at t = 0, so not "broken during the run"
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("gbc,bound", [(0.5, "above"), (2.0, "below")])
 def test_intergranular_targets_at_n200(tmp_path, gbc, bound):

@@ -31,23 +31,19 @@ import numpy as np
 from scipy import ndimage, optimize
 
 from .bonds import KIND_GRAIN_BOUNDARY, damage
-from .kernels.bond_state import damage as fast_damage
+from .kernels.bond_state import broken_census, damage as fast_damage
 from .model import Model
 
 DAMAGE_THRESHOLD = 0.35
 
 
-def broken_mask(model: Model) -> np.ndarray:
-    """(K, NY, NX) bool: bonds intact at t = 0 and broken now (each pair twice)."""
-    return (model.bonds.initial_code != 0) & (model.bonds.code == 0)
-
-
 def broken_by_class(model: Model) -> tuple[int, int]:
     """(grain-boundary, interior) bonds broken during the run, as pairs."""
-    broken = broken_mask(model)
-    gb = model.bonds.kind_table[model.bonds.initial_code] == KIND_GRAIN_BOUNDARY
-    n_gb = int(np.count_nonzero(broken & gb)) // 2
-    return n_gb, int(np.count_nonzero(broken)) // 2 - n_gb
+    b = model.bonds
+    ny = b.code.shape[1]
+    directed, directed_gb = broken_census(b.code, b.initial_code, (b.kind_table == KIND_GRAIN_BOUNDARY).astype(np.int32),
+                                          np.zeros(ny, dtype=np.int64), np.zeros(ny, dtype=np.int64))
+    return int(directed_gb) // 2, (int(directed) - int(directed_gb)) // 2
 
 
 def grain_boundary_share(model: Model) -> float:
@@ -109,16 +105,12 @@ class FractureObserver:
             ahead = (x - tip[0]) * ux + (y - tip[1]) * uy > 0
             own = np.all([tip_dist[i] <= other for other in tip_dist], axis=0)
             self.ahead.append(ahead & own)
-        self.gb = model.bonds.kind_table[model.bonds.initial_code] == KIND_GRAIN_BOUNDARY
         self.layer_masks = {edge: lat.layer_mask(edge) for edge in model.loads.reaction_edges}
         self.volume = lat.volume
 
     def __call__(self, model: Model, state) -> dict:
         out = {}
-        broken = (model.bonds.initial_code != 0) & (model.bonds.code == 0)
-        n_gb = int(np.count_nonzero(broken & self.gb)) // 2
-        out["broken_grain_boundary"] = n_gb
-        out["broken_interior"] = int(np.count_nonzero(broken)) // 2 - n_gb
+        out["broken_grain_boundary"], out["broken_interior"] = broken_by_class(model)
         for edge, mask in self.layer_masks.items():
             # force the plate exerts on the layer (N); its negative acts on the plate
             out[f"reaction_{edge}_x"] = float(state.force[0][mask].sum()) * self.volume

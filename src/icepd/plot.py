@@ -22,6 +22,18 @@ def _plt():
     return plt
 
 
+#: Fixed margins (figure fractions) for the figures of every run.  matplotlib's
+#: constrained layout measures every text twice and drew each figure twice:
+#: half of the 2 s the four run figures took at N = 400.
+_RUN_MARGINS = {"left": 0.08, "right": 0.97, "bottom": 0.13, "top": 0.88, "wspace": 0.3}
+
+
+def _run_figure(plt, ncols: int, figsize, **margins):
+    fig, axes = plt.subplots(1, ncols, figsize=figsize)
+    fig.subplots_adjust(**{**_RUN_MARGINS, **margins})
+    return fig, axes
+
+
 def grid_image(values: np.ndarray, grid_index: np.ndarray) -> np.ndarray:
     """(N,) node values -> image over the nodes' bounding box, NaN where there is no node."""
     index = grid_index - grid_index.min(axis=0)  # a subset (e.g. real nodes only) keeps its place
@@ -86,7 +98,7 @@ def plot_arrays(data: dict, out: Path, lx: float, ly: float, title: str = "") ->
     out = Path(out)
     x, gi = data["x"], data["grid_index"]
     paths = []
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.5), constrained_layout=True)
+    fig, axes = _run_figure(plt, 2, (11, 4.5), left=0.06, right=0.98, wspace=0.25)
     for ax, comp, name in zip(axes, (0, 1), ("u_x", "u_y")):
         draw_field(ax, x, gi, data["u"][:, comp] * 1e6, f"{name} (µm)", cmap="RdBu_r", label="µm")
     fig.suptitle(title)
@@ -94,7 +106,7 @@ def plot_arrays(data: dict, out: Path, lx: float, ly: float, title: str = "") ->
     fig.savefig(paths[-1], dpi=130)
     plt.close(fig)
 
-    fig, ax = plt.subplots(figsize=(6, 5.2), constrained_layout=True)
+    fig, ax = _run_figure(plt, 1, (6, 5.2), left=0.1, right=0.98, bottom=0.1, top=0.92)
     draw_field(ax, x, gi, data["damage"], "damage φ", cmap="inferno", vmin=0.0, vmax=1.0)
     draw_segments(ax, boundary_segments_from(data, lx, ly), color="cyan", lw=0.5)
     ax.set_title(f"damage φ {title}")
@@ -104,7 +116,7 @@ def plot_arrays(data: dict, out: Path, lx: float, ly: float, title: str = "") ->
 
     hist = data["history"]
     if "time" in hist:
-        fig, ax = plt.subplots(figsize=(6.5, 4), constrained_layout=True)
+        fig, ax = _run_figure(plt, 1, (6.5, 4), left=0.13, top=0.92)
         t = hist["time"] * 1e6
         for key in ("kinetic_energy", "elastic_energy", "dissipated_energy", "external_work"):
             if key in hist:
@@ -119,7 +131,7 @@ def plot_arrays(data: dict, out: Path, lx: float, ly: float, title: str = "") ->
         if "broken_grain_boundary" in hist:
             paths.append(plot_fracture_history(hist, out / "fracture_history.png"))
     elif "residual" in hist and len(hist["residual"]):
-        fig, ax = plt.subplots(figsize=(6.5, 4), constrained_layout=True)
+        fig, ax = _run_figure(plt, 1, (6.5, 4), left=0.13, top=0.92)
         ax.semilogy(hist["iteration"], hist["residual"])
         ax.set_xlabel("ADR iteration")
         ax.set_ylabel("||F_int + b|| / ||b||")
@@ -134,7 +146,7 @@ def plot_fracture_history(hist: dict, path: Path) -> Path:
     """Broken bonds by class, reaction forces and crack extension over time."""
     plt = _plt()
     t = hist["time"] * 1e6
-    fig, axes = plt.subplots(1, 3, figsize=(15, 4), constrained_layout=True)
+    fig, axes = _run_figure(plt, 3, (15, 4), left=0.05, right=0.99, top=0.92, wspace=0.25)
     ax = axes[0]
     ax.plot(t, hist["broken_grain_boundary"], label="grain boundary")
     ax.plot(t, hist["broken_interior"], label="grain interior")

@@ -4,6 +4,9 @@
 the bonds in one pass (a hash table; ``np.unique`` sorts 4.5 million bonds
 four times and took 2 s at N = 400).
 
+:func:`broken_census` counts broken bonds by class for the fracture observer
+(NumPy masks over all bonds took ~3 ms at N = 400, every history step).
+
 Fast damage field for observers and snapshots.
 
 At N = 400 :func:`icepd.bonds.damage` builds (K, NY, NX) float64 temporaries
@@ -41,6 +44,35 @@ def damage_field(code, geometric, weight, out):
         for ix in range(nx):
             out[iy, ix] = 1.0 - intact[ix] / total[ix] if total[ix] > 0.0 else 0.0
     return out
+
+
+@njit(parallel=True, cache=True, boundscheck=False)
+def broken_census(code, initial_code, grain_boundary_class, row_broken, row_broken_gb):
+    """Count the directed bonds intact at t = 0 and broken now, all and grain-boundary ones.
+
+    ``code, initial_code`` (K, NY, NX) uint8/uint16; ``grain_boundary_class``
+    (C,) int32, 1 for the classes of grain-boundary bonds; per row into
+    ``row_broken, row_broken_gb`` (NY,) int64.  Returns the two totals
+    (each bond pair counts twice, once from each end).
+    """
+    n_off, ny, nx = code.shape
+    for iy in prange(ny):
+        acc = np.zeros(nx, dtype=np.int32)  # per column, so the ix loop vectorises
+        acc_gb = np.zeros(nx, dtype=np.int32)
+        for k in range(n_off):
+            for ix in range(nx):
+                c0 = initial_code[k, iy, ix]
+                lost = np.int32((c0 != 0) & (code[k, iy, ix] == 0))
+                acc[ix] += lost
+                acc_gb[ix] += lost & grain_boundary_class[c0]
+        row_broken[iy] = acc.sum()
+        row_broken_gb[iy] = acc_gb.sum()
+    total = 0
+    total_gb = 0
+    for iy in range(ny):
+        total += row_broken[iy]
+        total_gb += row_broken_gb[iy]
+    return total, total_gb
 
 
 def damage(lattice, bonds, code: np.ndarray | None = None) -> np.ndarray:
