@@ -61,7 +61,7 @@ def run_kernel(kernel, model, u, linear, s0_table, ff, energy=True):
     common = (u[0], u[1], code, ff.c_table, s0_table, ff.di, ff.dj, ff.xi_x, ff.xi_y, ff.xi_len, ff.weight_volume)
     if kernel == "pair":
         pair_forces(*common, ff.half, ff.opposite, linear, energy, fx, fy, escr, np.zeros((ny, nx)),
-                    np.zeros((ny, nx)), e, eb, nb)
+                    np.zeros((ny, nx)), np.zeros((ny, nx), dtype=np.uint8), e, eb, nb)
     else:
         gather_forces(*common, linear, energy, fx, fy, escr, e, eb, nb)
     return fx, fy, code, e, eb, nb

@@ -33,7 +33,10 @@ Two kernels with the same physics:
     of threads, so the result is bit-for-bit the same for any thread count.
     Requires the two stored copies of every bond to have the same code (what
     :mod:`icepd.bonds` builds); it reads only the half-stencil copies and,
-    when a bond breaks, zeroes both.
+    when a bond breaks, zeroes both.  One source serves float64 and float32
+    (numba compiles one specialisation per argument type; the few operations
+    that differ are chosen by type, see "precision helpers" below), and the
+    linear and nonlinear bond laws are passed into the loops as functions.
 
 :func:`gather_forces` (and its wrapper :func:`bond_forces`)
     Every node gathers all its bonds (each pair is computed twice, from both
@@ -54,7 +57,8 @@ separate scalar pass run only for (row, offset) segments where a bond broke
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, prange
+from numba import njit, prange, types
+from numba.extending import overload
 
 #: rows per block of :func:`pair_forces`; must be >= the largest |dj| of the
 #: stencil (3 for delta = 3.015 dx).  Fixed, so results do not depend on the
@@ -69,359 +73,242 @@ def half_stencil(di: np.ndarray, dj: np.ndarray) -> np.ndarray:
 
 
 # ---------------------------------------------------------------------------
-# pair kernel (Newton's third law)
+# precision helpers: the pair kernel is one source for float64 and float32;
+# these few operations differ and are chosen by the argument type at compile time
 
-
-@njit(inline="always", boundscheck=False)
-def _pair_row(iy, k, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len, weight_volume,
-              linear, want_energy, fx, fy, escr, tx, ty):
-    """Bond pairs (iy, ix) -> (iy + dj, ix + di) of one half-stencil offset.
-
-    Adds the pair force to both ends, the pair energy to ``escr[iy]``;
-    returns the number of pairs stretched past s0 (their force is left out).
-    """
-    ny = ux.shape[0]
-    nx = ux.shape[1]
-    di = off_di[k]
-    dj = off_dj[k]
-    jy = iy + dj
-    if jy >= ny:
-        return 0
-    ix0 = max(0, -di)
-    jx0 = max(0, di)
-    n = min(nx, nx - di) - ix0
-    ex = xi_x[k]
-    ey = xi_y[k]
-    length = xi_len[k]
-    inv_len = 1.0 / length
-    wv = weight_volume[k]
-    qe = 0.5 * length * wv  # both ends: 2 x 1/4 c s^2 |xi| w
-    cnt = 0
-    if dj > 0:  # other end in a later row: add to both rows in one pass
-        if linear:
-            dirx = ex * inv_len
-            diry = ey * inv_len
-            for t in range(n):
-                cd = code[k, iy, ix0 + t]
-                c = c_table[cd]
-                etax = ux[jy, jx0 + t] - ux[iy, ix0 + t]
-                etay = uy[jy, jx0 + t] - uy[iy, ix0 + t]
-                s = (ex * etax + ey * etay) * inv_len * inv_len
-                brk = s > s0_table[cd]
-                cnt += brk
-                f = 0.0 if brk else c * s * wv
-                gx = f * dirx
-                gy = f * diry
-                fx[iy, ix0 + t] += gx
-                fy[iy, ix0 + t] += gy
-                fx[jy, jx0 + t] -= gx
-                fy[jy, jx0 + t] -= gy
-                if want_energy:
-                    escr[iy, ix0 + t] += 0.0 if brk else qe * c * s * s
-        else:
-            for t in range(n):
-                cd = code[k, iy, ix0 + t]
-                c = c_table[cd]
-                yx = ex + (ux[jy, jx0 + t] - ux[iy, ix0 + t])
-                yy = ey + (uy[jy, jx0 + t] - uy[iy, ix0 + t])
-                cur = np.sqrt(yx * yx + yy * yy)
-                s = (cur - length) * inv_len
-                brk = s > s0_table[cd]
-                cnt += brk
-                g = 0.0 if brk else c * s * wv / cur
-                gx = g * yx
-                gy = g * yy
-                fx[iy, ix0 + t] += gx
-                fy[iy, ix0 + t] += gy
-                fx[jy, jx0 + t] -= gx
-                fy[jy, jx0 + t] -= gy
-                if want_energy:
-                    escr[iy, ix0 + t] += 0.0 if brk else qe * c * s * s
-    else:  # same row, other end di = 1..3 columns on: via a scratch row (no loop-carried dependence)
-        if linear:
-            dirx = ex * inv_len
-            diry = ey * inv_len
-            for t in range(n):
-                cd = code[k, iy, ix0 + t]
-                c = c_table[cd]
-                etax = ux[jy, jx0 + t] - ux[iy, ix0 + t]
-                etay = uy[jy, jx0 + t] - uy[iy, ix0 + t]
-                s = (ex * etax + ey * etay) * inv_len * inv_len
-                brk = s > s0_table[cd]
-                cnt += brk
-                f = 0.0 if brk else c * s * wv
-                tx[iy, t] = f * dirx
-                ty[iy, t] = f * diry
-                if want_energy:
-                    escr[iy, ix0 + t] += 0.0 if brk else qe * c * s * s
-        else:
-            for t in range(n):
-                cd = code[k, iy, ix0 + t]
-                c = c_table[cd]
-                yx = ex + (ux[jy, jx0 + t] - ux[iy, ix0 + t])
-                yy = ey + (uy[jy, jx0 + t] - uy[iy, ix0 + t])
-                cur = np.sqrt(yx * yx + yy * yy)
-                s = (cur - length) * inv_len
-                brk = s > s0_table[cd]
-                cnt += brk
-                g = 0.0 if brk else c * s * wv / cur
-                tx[iy, t] = g * yx
-                ty[iy, t] = g * yy
-                if want_energy:
-                    escr[iy, ix0 + t] += 0.0 if brk else qe * c * s * s
-        for t in range(n):
-            fx[iy, ix0 + t] += tx[iy, t]
-            fy[iy, ix0 + t] += ty[iy, t]
-        for t in range(n):
-            fx[iy, jx0 + t] -= tx[iy, t]
-            fy[iy, jx0 + t] -= ty[iy, t]
-    return cnt
-
-
-@njit(inline="always", boundscheck=False)
-def _pair_break(iy, k, kk, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len, weight_volume, linear):
-    """Zero both copies of the bonds of (row iy, offset k) stretched past s0
-    (the same stretch, bit for bit, as :func:`_pair_row`); return their energy."""
-    nx = ux.shape[1]
-    di = off_di[k]
-    jy = iy + off_dj[k]
-    ix0 = max(0, -di)
-    jx0 = max(0, di)
-    n = min(nx, nx - di) - ix0
-    ex = xi_x[k]
-    ey = xi_y[k]
-    length = xi_len[k]
-    inv_len = 1.0 / length
-    qe = 0.5 * length * weight_volume[k]
-    energy = 0.0
-    for t in range(n):
-        cd = code[k, iy, ix0 + t]
-        if linear:
-            etax = ux[jy, jx0 + t] - ux[iy, ix0 + t]
-            etay = uy[jy, jx0 + t] - uy[iy, ix0 + t]
-            s = (ex * etax + ey * etay) * inv_len * inv_len
-        else:
-            yx = ex + (ux[jy, jx0 + t] - ux[iy, ix0 + t])
-            yy = ey + (uy[jy, jx0 + t] - uy[iy, ix0 + t])
-            s = (np.sqrt(yx * yx + yy * yy) - length) * inv_len
-        if s > s0_table[cd]:
-            code[k, iy, ix0 + t] = 0
-            code[kk, jy, jx0 + t] = 0
-            energy += qe * c_table[cd] * s * s
-    return energy
-
-
-@njit(inline="always", boundscheck=False)
-def _pair_block(b, first_phase, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len, weight_volume,
-                half, opposite, linear, want_energy, fx, fy, escr, tx, ty, row_energy, row_broken_energy,
-                row_broken_count):
-    ny = ux.shape[0]
-    nx = ux.shape[1]
-    r0 = b * BLOCK
-    r1 = min(ny, r0 + BLOCK)
-    if first_phase:  # even block: zero its rows and the next (odd) block's, which nobody else touches yet
-        for iy in range(r0, min(ny, r0 + 2 * BLOCK)):
-            for ix in range(nx):
-                fx[iy, ix] = 0.0
-                fy[iy, ix] = 0.0
-    for iy in range(r0, r1):
-        if want_energy:
-            for ix in range(nx):
-                escr[iy, ix] = 0.0
-        broken = 0
-        broken_energy = 0.0
-        for h in range(half.shape[0]):
-            k = half[h]
-            cnt = _pair_row(iy, k, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len, weight_volume,
-                            linear, want_energy, fx, fy, escr, tx, ty)
-            if cnt > 0:
-                broken += 2 * cnt
-                broken_energy += _pair_break(iy, k, opposite[k], ux, uy, code, c_table, s0_table, off_di, off_dj,
-                                             xi_x, xi_y, xi_len, weight_volume, linear)
-        energy = 0.0
-        if want_energy:
-            for ix in range(nx):
-                energy += escr[iy, ix]
-        row_energy[iy] = energy
-        row_broken_energy[iy] = broken_energy
-        row_broken_count[iy] = broken
-
-
-@njit(parallel=True, cache=True, boundscheck=False)
-def pair_forces(ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len, weight_volume, half, opposite,
-                linear, want_energy, fx, fy, escr, tx, ty, row_energy, row_broken_energy, row_broken_count):
-    """Internal force density of every node, each bond pair computed once; break overstretched bonds.
-
-    Arguments as :func:`gather_forces`, plus
-        half: (H,) int64 offsets of the half stencil (:func:`half_stencil`)
-        opposite: (K,) int64 index of the offset (-di, -dj)
-        tx, ty: (NY, NX) scratch
-    ``row_energy[iy]`` holds the energy of the pairs owned by row ``iy`` (both
-    ends), ``row_broken_count[iy]`` twice the pairs it broke; the totals equal
-    those of :func:`gather_forces`.  The largest |dj| must be <= :data:`BLOCK`.
-    """
-    nblocks = (ux.shape[0] + BLOCK - 1) // BLOCK
-    for phase in range(2):  # even blocks, then odd blocks (one inlined copy of the block code)
-        for p in prange((nblocks + 1 - phase) // 2):
-            _pair_block(2 * p + phase, phase == 0, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len,
-                        weight_volume, half, opposite, linear, want_energy, fx, fy, escr, tx, ty, row_energy,
-                        row_broken_energy, row_broken_count)
-
-
-# ---------------------------------------------------------------------------
-# pair kernel in single precision (``precision = "float32"``)
-
-_F0 = np.float32(0.0)
-_F2 = np.float32(2.0)
-_FHALF = np.float32(0.5)
 #: |eta| (m) below which a float32 relative displacement is taken as 0.  The
 #: wave front's exponentially small tail would otherwise give denormal
 #: float32 products (eta^2 < 1.2e-38), which run ~100x slower on x86; 1e-18 m
 #: is 1e-5 of float32 resolution of a micrometre displacement.
-_ETA_MIN = np.float32(1e-18)
+ETA_MIN_FLOAT32 = 1e-18
 
 
-@njit(inline="always", boundscheck=False)
-def _flush32(d):
-    return d if abs(d) > _ETA_MIN else _F0
+def _typed(x, value):
+    """``value`` in the precision of ``x`` (compiled only; see the overload)."""
+    raise NotImplementedError("compiled-only helper")
 
 
-@njit(inline="always", boundscheck=False)
-def _stretch32(ex, ey, l2, length, etax, etay):
-    """Nonlinear stretch without cancellation: ``s = (2 xi.eta + eta.eta) / (|xi| (|xi + eta| + |xi|))``."""
-    num = _F2 * (ex * etax + ey * etay) + (etax * etax + etay * etay)
-    cur = np.sqrt(l2 + num)
-    return num / (length * (cur + length)), cur
+def _flush(d):
+    """A relative displacement, flushed to 0 below :data:`ETA_MIN_FLOAT32` in float32 (compiled only)."""
+    raise NotImplementedError("compiled-only helper")
 
 
-@njit(inline="always", boundscheck=False)
-def _pair_row32(iy, k, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len, weight_volume,
-                linear, want_energy, fx, fy, escr, tx, ty, flag):
-    """:func:`_pair_row` in float32: all arrays but ``code`` and the offsets are float32.
+def _stretch(ex, ey, length, inv_len, etax, etay):
+    """Nonlinear stretch and current length ``(s, |xi + eta|)`` (compiled only).
 
-    In float32 ``|xi + eta| - |xi|`` would lose about 3 of 7 digits (s ~ 1e-3),
-    so the nonlinear stretch uses the cancellation-free :func:`_stretch32`.
+    float64: ``s = (|xi + eta| - |xi|) / |xi|`` (Eq 5, as the reference).
+    float32: ``|xi + eta| - |xi|`` would lose about 3 of 7 digits (s ~ 1e-3),
+    so ``s = (2 xi.eta + eta.eta) / (|xi| (|xi + eta| + |xi|))``, the same
+    quantity without cancellation.
     """
-    ny = ux.shape[0]
-    nx = ux.shape[1]
+    raise NotImplementedError("compiled-only helper")
+
+
+def _tally(zero, brk, flag, iy, t):
+    """Note whether bond t of row iy broke; returns what to add to the loop's count (compiled only).
+
+    float64: ``brk`` (an int64 sum in the loop keeps its 4 SIMD lanes);
+    float32: 0, and ``flag[iy, t] = brk`` (an int64 sum would halve its 8
+    lanes), summed after the loop by :func:`_tally_total`.  ``zero`` is a 0
+    in the kernel's precision and selects the variant.
+    """
+    raise NotImplementedError("compiled-only helper")
+
+
+def _tally_total(zero, flag, iy, n):
+    """What to add to the loop's count after it: the float32 flags of :func:`_tally` (compiled only)."""
+    raise NotImplementedError("compiled-only helper")
+
+
+def _is_single(x):
+    return isinstance(x, types.Float) and x.bitwidth == 32
+
+
+@overload(_typed)
+def _typed_impl(x, value):
+    if _is_single(x):
+        return lambda x, value: np.float32(value)
+    return lambda x, value: np.float64(value)
+
+
+@overload(_flush)
+def _flush_impl(d):
+    if _is_single(d):
+        eta_min = np.float32(ETA_MIN_FLOAT32)
+        zero = np.float32(0.0)
+        return lambda d: d if abs(d) > eta_min else zero
+    return lambda d: d
+
+
+@overload(_tally)
+def _tally_impl(zero, brk, flag, iy, t):
+    if _is_single(zero):
+        def tally32(zero, brk, flag, iy, t):
+            flag[iy, t] = brk
+            return 0
+
+        return tally32
+    return lambda zero, brk, flag, iy, t: 1 if brk else 0
+
+
+@overload(_tally_total)
+def _tally_total_impl(zero, flag, iy, n):
+    if _is_single(zero):
+        def total32(zero, flag, iy, n):
+            cnt = 0
+            for t in range(n):
+                cnt += flag[iy, t]
+            return cnt
+
+        return total32
+    return lambda zero, flag, iy, n: 0
+
+
+@overload(_stretch)
+def _stretch_impl(ex, ey, length, inv_len, etax, etay):
+    if _is_single(length):
+        two = np.float32(2.0)
+
+        def stretch32(ex, ey, length, inv_len, etax, etay):
+            num = two * (ex * etax + ey * etay) + (etax * etax + etay * etay)
+            cur = np.sqrt(length * length + num)
+            return num / (length * (cur + length)), cur
+
+        return stretch32
+
+    def stretch64(ex, ey, length, inv_len, etax, etay):
+        yx = ex + etax
+        yy = ey + etay
+        cur = np.sqrt(yx * yx + yy * yy)
+        return (cur - length) * inv_len, cur
+
+    return stretch64
+
+
+# ---------------------------------------------------------------------------
+# pair kernel (Newton's third law)
+
+
+@njit(inline="always", boundscheck=False)
+def _row_totals(iy, want_energy, escr, broken_energy, broken, row_energy, row_broken_energy, row_broken_count):
+    """Store row iy's outputs: the energy summed from ``escr[iy]`` (0 without ``want_energy``) and the breaks."""
+    energy = 0.0
+    if want_energy:
+        for ix in range(escr.shape[1]):
+            energy += escr[iy, ix]
+    row_energy[iy] = energy
+    row_broken_energy[iy] = broken_energy
+    row_broken_count[iy] = broken
+
+
+@njit(inline="always", boundscheck=False)
+def _segment(k, off_di, nx):
+    """Columns of the bonds of offset k within a row: ``(ix0, jx0, n)``, node i = ix0 + t, j = jx0 + t."""
     di = off_di[k]
-    dj = off_dj[k]
-    jy = iy + dj
-    if jy >= ny:
-        return 0
     ix0 = max(0, -di)
-    jx0 = max(0, di)
-    n = min(nx, nx - di) - ix0
-    ex = xi_x[k]
-    ey = xi_y[k]
+    return ix0, max(0, di), min(nx, nx - di) - ix0
+
+
+@njit(inline="always", boundscheck=False)
+def _offset_constants(k, xi_x, xi_y, xi_len, weight_volume):
+    """Per-offset constants of the bond laws, hoisted out of the loops (no division
+    there but the nonlinear one by the current length):
+    ``(ex, ey, |xi|, 1/|xi|, 1/|xi|^2, w, w/|xi|)``."""
     length = xi_len[k]
-    l2 = length * length
-    inv_l2 = np.float32(1.0) / l2
+    one = _typed(length, 1.0)
     wv = weight_volume[k]
-    wv_len = wv / length
-    qe = _FHALF * length * wv
-    if dj > 0:
-        if linear:
-            for t in range(n):
-                cd = code[k, iy, ix0 + t]
-                c = c_table[cd]
-                etax = _flush32(ux[jy, jx0 + t] - ux[iy, ix0 + t])
-                etay = _flush32(uy[jy, jx0 + t] - uy[iy, ix0 + t])
-                s = (ex * etax + ey * etay) * inv_l2
-                brk = s > s0_table[cd]
-                flag[iy, t] = brk
-                g = _F0 if brk else c * s * wv_len
-                gx = g * ex
-                gy = g * ey
-                fx[iy, ix0 + t] += gx
-                fy[iy, ix0 + t] += gy
-                fx[jy, jx0 + t] -= gx
-                fy[jy, jx0 + t] -= gy
-                if want_energy:
-                    escr[iy, ix0 + t] += _F0 if brk else qe * c * s * s
-        else:
-            for t in range(n):
-                cd = code[k, iy, ix0 + t]
-                c = c_table[cd]
-                etax = _flush32(ux[jy, jx0 + t] - ux[iy, ix0 + t])
-                etay = _flush32(uy[jy, jx0 + t] - uy[iy, ix0 + t])
-                s, cur = _stretch32(ex, ey, l2, length, etax, etay)
-                brk = s > s0_table[cd]
-                flag[iy, t] = brk
-                g = _F0 if brk else c * s * wv / cur
-                gx = g * (ex + etax)
-                gy = g * (ey + etay)
-                fx[iy, ix0 + t] += gx
-                fy[iy, ix0 + t] += gy
-                fx[jy, jx0 + t] -= gx
-                fy[jy, jx0 + t] -= gy
-                if want_energy:
-                    escr[iy, ix0 + t] += _F0 if brk else qe * c * s * s
-    else:
-        if linear:
-            for t in range(n):
-                cd = code[k, iy, ix0 + t]
-                c = c_table[cd]
-                etax = _flush32(ux[jy, jx0 + t] - ux[iy, ix0 + t])
-                etay = _flush32(uy[jy, jx0 + t] - uy[iy, ix0 + t])
-                s = (ex * etax + ey * etay) * inv_l2
-                brk = s > s0_table[cd]
-                flag[iy, t] = brk
-                g = _F0 if brk else c * s * wv_len
-                tx[iy, t] = g * ex
-                ty[iy, t] = g * ey
-                if want_energy:
-                    escr[iy, ix0 + t] += _F0 if brk else qe * c * s * s
-        else:
-            for t in range(n):
-                cd = code[k, iy, ix0 + t]
-                c = c_table[cd]
-                etax = _flush32(ux[jy, jx0 + t] - ux[iy, ix0 + t])
-                etay = _flush32(uy[jy, jx0 + t] - uy[iy, ix0 + t])
-                s, cur = _stretch32(ex, ey, l2, length, etax, etay)
-                brk = s > s0_table[cd]
-                flag[iy, t] = brk
-                g = _F0 if brk else c * s * wv / cur
-                tx[iy, t] = g * (ex + etax)
-                ty[iy, t] = g * (ey + etay)
-                if want_energy:
-                    escr[iy, ix0 + t] += _F0 if brk else qe * c * s * s
+    return xi_x[k], xi_y[k], length, one / length, one / (length * length), wv, wv / length
+
+
+@njit(inline="always", boundscheck=False)
+def _bond_linear(c, oc, etax, etay):
+    """Linearised bond: ``(s, g, dir_x, dir_y)``, stretch and force ``g (dir_x, dir_y)`` along xi.
+
+    ``c`` the bond constant, ``oc`` the offset's :func:`_offset_constants`,
+    (etax, etay) the relative displacement.
+    """
+    ex, ey, length, inv_len, inv_l2, wv, wv_len = oc
+    s = (ex * etax + ey * etay) * inv_l2
+    return s, c * s * wv_len, ex, ey
+
+
+@njit(inline="always", boundscheck=False)
+def _bond_nonlinear(c, oc, etax, etay):
+    """Nonlinear bond (Eqs 4-5): as :func:`_bond_linear`, force along xi + eta (``g`` includes 1/|xi + eta|)."""
+    ex, ey, length, inv_len, inv_l2, wv, wv_len = oc
+    s, cur = _stretch(ex, ey, length, inv_len, etax, etay)
+    return s, c * s * wv / cur, ex + etax, ey + etay
+
+
+@njit(inline="always", boundscheck=False)
+def _eval_bond(bond, c, oc, ux, uy, iy, ix, jy, jx):
+    """``bond(c, oc, eta)`` for the bond (iy, ix) -> (jy, jx)."""
+    return bond(c, oc, _flush(ux[jy, jx] - ux[iy, ix]), _flush(uy[jy, jx] - uy[iy, ix]))
+
+
+@njit(inline="always", boundscheck=False)
+def _pair_row(iy, k, bond, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len, weight_volume,
+              want_energy, fx, fy, escr, tx, ty, flag):
+    """Bond pairs (iy, ix) -> (iy + dj, ix + di) of one half-stencil offset, bond law ``bond``.
+
+    Adds the pair force to both ends, the pair energy to ``escr[iy]``;
+    returns the number of pairs stretched past s0 (their force is left out).
+    """
+    jy = iy + off_dj[k]
+    if jy >= ux.shape[0]:
+        return 0
+    ix0, jx0, n = _segment(k, off_di, ux.shape[1])
+    oc = _offset_constants(k, xi_x, xi_y, xi_len, weight_volume)
+    qe = _typed(oc[5], 0.5) * oc[2] * oc[5]  # both ends: 2 x 1/4 c s^2 |xi| w
+    zero = c_table[0]  # code 0 is "no bond": c = 0 in the kernel's precision
+    cnt = 0
+    if jy > iy:  # other end in a later row: add to both rows in one pass
+        for t in range(n):
+            cd = code[k, iy, ix0 + t]
+            c = c_table[cd]
+            s, g, dir_x, dir_y = _eval_bond(bond, c, oc, ux, uy, iy, ix0 + t, jy, jx0 + t)
+            brk = s > s0_table[cd]
+            cnt += _tally(zero, brk, flag, iy, t)
+            g = zero if brk else g
+            fx[iy, ix0 + t] += g * dir_x
+            fy[iy, ix0 + t] += g * dir_y
+            fx[jy, jx0 + t] -= g * dir_x
+            fy[jy, jx0 + t] -= g * dir_y
+            if want_energy:
+                escr[iy, ix0 + t] += zero if brk else qe * c * s * s
+    else:  # same row, other end di = 1..3 columns on: via a scratch row (no loop-carried dependence)
+        for t in range(n):
+            cd = code[k, iy, ix0 + t]
+            c = c_table[cd]
+            s, g, dir_x, dir_y = _eval_bond(bond, c, oc, ux, uy, iy, ix0 + t, jy, jx0 + t)
+            brk = s > s0_table[cd]
+            cnt += _tally(zero, brk, flag, iy, t)
+            g = zero if brk else g
+            tx[iy, t] = g * dir_x
+            ty[iy, t] = g * dir_y
+            if want_energy:
+                escr[iy, ix0 + t] += zero if brk else qe * c * s * s
         for t in range(n):
             fx[iy, ix0 + t] += tx[iy, t]
             fy[iy, ix0 + t] += ty[iy, t]
         for t in range(n):
             fx[iy, jx0 + t] -= tx[iy, t]
             fy[iy, jx0 + t] -= ty[iy, t]
-    cnt = 0  # counted from flags, not in the loops: an integer sum there would halve the SIMD width
-    for t in range(n):
-        cnt += flag[iy, t]
-    return cnt
+    return cnt + _tally_total(zero, flag, iy, n)
 
 
 @njit(inline="always", boundscheck=False)
-def _pair_break32(iy, k, kk, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len, weight_volume,
-                  linear):
-    nx = ux.shape[1]
-    di = off_di[k]
+def _pair_break(iy, k, kk, bond, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len, weight_volume):
+    """Zero both copies of the bonds of (row iy, offset k) stretched past s0
+    (the same stretch, bit for bit, as :func:`_pair_row`); return their energy (float64)."""
     jy = iy + off_dj[k]
-    ix0 = max(0, -di)
-    jx0 = max(0, di)
-    n = min(nx, nx - di) - ix0
-    ex = xi_x[k]
-    ey = xi_y[k]
-    length = xi_len[k]
-    l2 = length * length
-    inv_l2 = np.float32(1.0) / l2
-    qe = _FHALF * length * weight_volume[k]
+    ix0, jx0, n = _segment(k, off_di, ux.shape[1])
+    oc = _offset_constants(k, xi_x, xi_y, xi_len, weight_volume)
+    qe = _typed(oc[5], 0.5) * oc[2] * oc[5]
     energy = 0.0
     for t in range(n):
         cd = code[k, iy, ix0 + t]
-        etax = _flush32(ux[jy, jx0 + t] - ux[iy, ix0 + t])
-        etay = _flush32(uy[jy, jx0 + t] - uy[iy, ix0 + t])
-        if linear:
-            s = (ex * etax + ey * etay) * inv_l2
-        else:
-            s, cur = _stretch32(ex, ey, l2, length, etax, etay)
+        s = _eval_bond(bond, c_table[cd], oc, ux, uy, iy, ix0 + t, jy, jx0 + t)[0]
         if s > s0_table[cd]:
             code[k, iy, ix0 + t] = 0
             code[kk, jy, jx0 + t] = 0
@@ -430,58 +317,77 @@ def _pair_break32(iy, k, kk, ux, uy, code, c_table, s0_table, off_di, off_dj, xi
 
 
 @njit(inline="always", boundscheck=False)
-def _pair_block32(b, first_phase, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len, weight_volume,
-                  half, opposite, linear, want_energy, fx, fy, escr, tx, ty, flag, row_energy, row_broken_energy,
-                  row_broken_count):
+def _pair_block(b, first_phase, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len, weight_volume,
+                half, opposite, linear, want_energy, fx, fy, escr, tx, ty, flag, row_energy, row_broken_energy,
+                row_broken_count):
+    """:func:`_pair_block_law` with the linear or nonlinear bond (chosen once, outside the loops)."""
+    if linear:
+        _pair_block_law(b, first_phase, _bond_linear, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y,
+                        xi_len, weight_volume, half, opposite, want_energy, fx, fy, escr, tx, ty, flag, row_energy,
+                        row_broken_energy, row_broken_count)
+    else:
+        _pair_block_law(b, first_phase, _bond_nonlinear, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y,
+                        xi_len, weight_volume, half, opposite, want_energy, fx, fy, escr, tx, ty, flag, row_energy,
+                        row_broken_energy, row_broken_count)
+
+
+@njit(inline="always", boundscheck=False)
+def _pair_block_law(b, first_phase, bond, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len,
+                    weight_volume, half, opposite, want_energy, fx, fy, escr, tx, ty, flag, row_energy,
+                    row_broken_energy, row_broken_count):
+    """Rows ``b * BLOCK ...`` of :func:`pair_forces`, bond law ``bond``."""
     ny = ux.shape[0]
     nx = ux.shape[1]
     r0 = b * BLOCK
     r1 = min(ny, r0 + BLOCK)
-    if first_phase:
+    zero = c_table[0]
+    if first_phase:  # even block: zero its rows and the next (odd) block's, which nobody else touches yet
         for iy in range(r0, min(ny, r0 + 2 * BLOCK)):
             for ix in range(nx):
-                fx[iy, ix] = _F0
-                fy[iy, ix] = _F0
+                fx[iy, ix] = zero
+                fy[iy, ix] = zero
     for iy in range(r0, r1):
         if want_energy:
             for ix in range(nx):
-                escr[iy, ix] = _F0
+                escr[iy, ix] = zero
         broken = 0
         broken_energy = 0.0
         for h in range(half.shape[0]):
             k = half[h]
-            cnt = _pair_row32(iy, k, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len,
-                              weight_volume, linear, want_energy, fx, fy, escr, tx, ty, flag)
+            cnt = _pair_row(iy, k, bond, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len,
+                            weight_volume, want_energy, fx, fy, escr, tx, ty, flag)
             if cnt > 0:
                 broken += 2 * cnt
-                broken_energy += _pair_break32(iy, k, opposite[k], ux, uy, code, c_table, s0_table, off_di, off_dj,
-                                               xi_x, xi_y, xi_len, weight_volume, linear)
-        energy = 0.0
-        if want_energy:
-            for ix in range(nx):
-                energy += escr[iy, ix]
-        row_energy[iy] = energy
-        row_broken_energy[iy] = broken_energy
-        row_broken_count[iy] = broken
+                broken_energy += _pair_break(iy, k, opposite[k], bond, ux, uy, code, c_table, s0_table, off_di,
+                                             off_dj, xi_x, xi_y, xi_len, weight_volume)
+        _row_totals(iy, want_energy, escr, broken_energy, broken, row_energy, row_broken_energy, row_broken_count)
 
 
 @njit(parallel=True, cache=True, boundscheck=False)
-def pair_forces32(ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len, weight_volume, half, opposite,
-                  linear, want_energy, fx, fy, escr, tx, ty, flag, row_energy, row_broken_energy, row_broken_count):
-    """:func:`pair_forces` in float32 (8 SIMD lanes instead of 4).
+def pair_forces(ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len, weight_volume, half, opposite,
+                linear, want_energy, fx, fy, escr, tx, ty, flag, row_energy, row_broken_energy, row_broken_count):
+    """Internal force density of every node, each bond pair computed once; break overstretched bonds.
 
-    ``ux, uy, c_table, s0_table, xi_x, xi_y, xi_len, weight_volume, fx, fy,
-    escr, tx, ty`` are float32, ``flag`` (NY, NX) uint8 scratch; the row outputs
-    stay float64.  The stretch is
-    computed without cancellation (see :func:`_stretch32`), so its relative
-    error is a few float32 ulps plus that of ``eta`` rounded to float32.
+    Arguments as :func:`gather_forces`, plus
+        half: (H,) int64 offsets of the half stencil (:func:`half_stencil`)
+        opposite: (K,) int64 index of the offset (-di, -dj)
+        tx, ty: (NY, NX) scratch, ``flag`` (NY, NX) uint8 scratch
+    ``row_energy[iy]`` holds the energy of the pairs owned by row ``iy`` (both
+    ends), ``row_broken_count[iy]`` twice the pairs it broke; the totals equal
+    those of :func:`gather_forces`.  The largest |dj| must be <= :data:`BLOCK`.
+
+    One source, two precisions: with ``ux, uy, c_table, s0_table, xi_x, xi_y,
+    xi_len, weight_volume, fx, fy, escr, tx, ty`` all float32 it runs in
+    single precision (8 SIMD lanes instead of 4), with the cancellation-free
+    stretch of :func:`_stretch` and relative displacements below
+    :data:`ETA_MIN_FLOAT32` flushed to 0; the row outputs stay float64.
     """
     nblocks = (ux.shape[0] + BLOCK - 1) // BLOCK
-    for phase in range(2):
+    for phase in range(2):  # even blocks, then odd blocks (one inlined copy of the block code)
         for p in prange((nblocks + 1 - phase) // 2):
-            _pair_block32(2 * p + phase, phase == 0, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y,
-                          xi_len, weight_volume, half, opposite, linear, want_energy, fx, fy, escr, tx, ty, flag,
-                          row_energy, row_broken_energy, row_broken_count)
+            _pair_block(2 * p + phase, phase == 0, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len,
+                        weight_volume, half, opposite, linear, want_energy, fx, fy, escr, tx, ty, flag, row_energy,
+                        row_broken_energy, row_broken_count)
 
 
 # ---------------------------------------------------------------------------
@@ -561,13 +467,7 @@ def _gather_row(iy, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y,
                 if s > s0_table[cd]:
                     code[k, iy, ix0 + t] = 0
                     broken_energy += qe * c_table[cd] * s * s
-    energy = 0.0
-    if want_energy:
-        for ix in range(nx):
-            energy += escr[iy, ix]
-    row_energy[iy] = energy
-    row_broken_energy[iy] = broken_energy
-    row_broken_count[iy] = broken
+    _row_totals(iy, want_energy, escr, broken_energy, broken, row_energy, row_broken_energy, row_broken_count)
 
 
 @njit(parallel=True, cache=True, boundscheck=False)

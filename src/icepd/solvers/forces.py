@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..kernels import numba_threads, threads_for
-from ..kernels.bond_force import BLOCK, gather_forces, half_stencil, pair_forces, pair_forces32
+from ..kernels.bond_force import BLOCK, gather_forces, half_stencil, pair_forces
 from ..lattice import neighbour_view
 from ..model import Model
 
@@ -92,7 +92,7 @@ class ForceField:
         self._escr = np.zeros((ny, nx), dtype=fdt)
         self._tx = np.zeros((ny, nx), dtype=fdt) if pairwise else None
         self._ty = np.zeros((ny, nx), dtype=fdt) if pairwise else None
-        self._flag = np.zeros((ny, nx), dtype=np.uint8) if single else None
+        self._flag = np.zeros((ny, nx), dtype=np.uint8) if pairwise else None
         self.u_single = np.zeros((2, ny, nx), dtype=np.float32) if single else NO_SINGLE
         if single:
             f32 = lambda a: np.ascontiguousarray(a, dtype=np.float32)  # noqa: E731
@@ -139,7 +139,8 @@ class ForceField:
             pair_forces(
                 u[0], u[1], self.code, self.c_table, self.s0_table, self.di, self.dj, self.xi_x, self.xi_y,
                 self.xi_len, self.weight_volume, self.half, self.opposite, self.linear, bool(energy),
-                fx, fy, self._escr, self._tx, self._ty, self._row_energy, self._row_broken_energy, self._row_broken)
+                fx, fy, self._escr, self._tx, self._ty, self._flag, self._row_energy, self._row_broken_energy,
+                self._row_broken)
         else:
             gather_forces(
                 u[0], u[1], self.code, self.c_table, self.s0_table, self.di, self.dj, self.xi_x, self.xi_y,
@@ -149,7 +150,7 @@ class ForceField:
     def _kernel32(self, energy: bool) -> None:
         c, s0, xx, xy, xl, wv = self._tables32
         us = self.u_single
-        pair_forces32(us[0], us[1], self.code, c, s0, self.di, self.dj, xx, xy, xl, wv, self.half, self.opposite,
+        pair_forces(us[0], us[1], self.code, c, s0, self.di, self.dj, xx, xy, xl, wv, self.half, self.opposite,
                       self.linear, bool(energy), self.force[0], self.force[1], self._escr, self._tx, self._ty,
                       self._flag, self._row_energy, self._row_broken_energy, self._row_broken)
 
