@@ -312,12 +312,14 @@ def test_float32_solvers_track_float64(linear):
     assert np.abs(u32 - u64).max() < 1e-4 * np.abs(u64).max()
     balance = h32["kinetic_energy"] + h32["elastic_energy"] + h32["dissipated_energy"] - h32["external_work"]
     assert np.abs(balance).max() <= 0.005 * h32["elastic_energy"].max()
-    # ADR in float32: its residual floor is ~3e-6 and it needs more iterations, but at a given
-    # tolerance its solution is as close to the exact one as the float64 solution
+    # ADR in float32: its residual floor is ~3e-6 and it needs more iterations, but for the
+    # residual it reaches its solution is as close to the exact one as the float64 solution.
+    # (Compared per unit residual: each run stops at the first check below the tolerance, and
+    # the residuals there differ by up to 2x between runs, and so do raw errors.)
     static = build_model(make_case(UNIAXIAL, **{"grid.nx": 24, "grid.ny": 24}))
     exact = solve_static(static, linear=linear, tolerance=1e-10, quiet=True).u
     s64, s32 = (solve_static(static, linear=linear, tolerance=1e-5, quiet=True, precision=p)
                 for p in ("float64", "float32"))
     assert s32.converged
     err64, err32 = (np.abs(s.u - exact).max() / np.abs(exact).max() for s in (s64, s32))
-    assert err32 < 2 * err64 + 1e-6
+    assert err32 / s32.residual < 2 * err64 / s64.residual

@@ -120,6 +120,13 @@ def _tally_total(zero, flag, iy, n):
     raise NotImplementedError("compiled-only helper")
 
 
+def _breaks(s, s0_table, cd):
+    """Breaking rule (compiled only): ``s > s0_table[cd]``; never when ``s0_table``
+    is None (static solves), and the compiler then drops the test, the s0
+    lookup and the break count from the loops."""
+    raise NotImplementedError("compiled-only helper")
+
+
 def _is_single(x):
     return isinstance(x, types.Float) and x.bitwidth == 32
 
@@ -162,6 +169,13 @@ def _tally_total_impl(zero, flag, iy, n):
 
         return total32
     return lambda zero, flag, iy, n: 0
+
+
+@overload(_breaks)
+def _breaks_impl(s, s0_table, cd):
+    if isinstance(s0_table, types.NoneType):
+        return lambda s, s0_table, cd: False
+    return lambda s, s0_table, cd: s > s0_table[cd]
 
 
 @overload(_stretch)
@@ -247,8 +261,8 @@ def _eval_bond(bond, c, oc, ux, uy, iy, ix, jy, jx):
 
 
 @njit(inline="always", boundscheck=False)
-def _pair_row(iy, k, bond, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len, weight_volume,
-              want_energy, fx, fy, escr, tx, ty, flag):
+def _pair_row(iy, k, bond, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len,
+              weight_volume, want_energy, fx, fy, escr, tx, ty, flag):
     """Bond pairs (iy, ix) -> (iy + dj, ix + di) of one half-stencil offset, bond law ``bond``.
 
     Adds the pair force to both ends, the pair energy to ``escr[iy]``;
@@ -267,7 +281,7 @@ def _pair_row(iy, k, bond, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x
             cd = code[k, iy, ix0 + t]
             c = c_table[cd]
             s, g, dir_x, dir_y = _eval_bond(bond, c, oc, ux, uy, iy, ix0 + t, jy, jx0 + t)
-            brk = s > s0_table[cd]
+            brk = _breaks(s, s0_table, cd)
             cnt += _tally(zero, brk, flag, iy, t)
             g = zero if brk else g
             fx[iy, ix0 + t] += g * dir_x
@@ -281,7 +295,7 @@ def _pair_row(iy, k, bond, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x
             cd = code[k, iy, ix0 + t]
             c = c_table[cd]
             s, g, dir_x, dir_y = _eval_bond(bond, c, oc, ux, uy, iy, ix0 + t, jy, jx0 + t)
-            brk = s > s0_table[cd]
+            brk = _breaks(s, s0_table, cd)
             cnt += _tally(zero, brk, flag, iy, t)
             g = zero if brk else g
             tx[iy, t] = g * dir_x
@@ -309,7 +323,7 @@ def _pair_break(iy, k, kk, bond, ux, uy, code, c_table, s0_table, off_di, off_dj
     for t in range(n):
         cd = code[k, iy, ix0 + t]
         s = _eval_bond(bond, c_table[cd], oc, ux, uy, iy, ix0 + t, jy, jx0 + t)[0]
-        if s > s0_table[cd]:
+        if _breaks(s, s0_table, cd):
             code[k, iy, ix0 + t] = 0
             code[kk, jy, jx0 + t] = 0
             energy += float(qe * c_table[cd] * s * s)
@@ -371,6 +385,8 @@ def pair_forces(ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_
     Arguments as :func:`gather_forces`, plus
         half: (H,) int64 offsets of the half stencil (:func:`half_stencil`)
         opposite: (K,) int64 index of the offset (-di, -dj)
+        s0_table: as for :func:`gather_forces`, or None: no bond breaks (a
+            separate compiled loop without the test, for static solves)
         tx, ty: (NY, NX) scratch, ``flag`` (NY, NX) uint8 scratch
     ``row_energy[iy]`` holds the energy of the pairs owned by row ``iy`` (both
     ends), ``row_broken_count[iy]`` twice the pairs it broke; the totals equal

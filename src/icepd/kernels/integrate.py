@@ -86,15 +86,18 @@ def sparse_dot(flat, index, values):
 
 
 @njit(inline="always", boundscheck=False)
-def _adr_measure_row(iy, u, v, f, body, free, lam, f_old, row_num, row_den, row_res):
+def _adr_measure_row(iy, u, v, f, body, row_has_body, inv_lam, f_old, row_num, row_den, row_res):
     num = 0.0
     den = 0.0
     res = 0.0
+    with_body = row_has_body[iy] != 0  # the body force is read only on its few rows
     for c in range(u.shape[0]):
         for ix in range(u.shape[2]):
-            fn = (f[c, iy, ix] + body[c, iy, ix]) if free[c, iy, ix] != 0 else 0.0
+            il = inv_lam[c, iy, ix]
+            load = f[c, iy, ix] + body[c, iy, ix] if with_body else f[c, iy, ix]
+            fn = load if il != 0.0 else 0.0
             vv = v[c, iy, ix]
-            k = -(fn - f_old[c, iy, ix]) / (lam[c, iy, ix] * vv) if vv != 0.0 else 0.0
+            k = -(fn - f_old[c, iy, ix]) * il / vv if vv != 0.0 else 0.0
             uu = u[c, iy, ix] * u[c, iy, ix]
             num += uu * k
             den += uu
@@ -118,24 +121,27 @@ def _row_totals(row_num, row_den, row_res):
 
 
 @njit(parallel=True, cache=True, boundscheck=False, fastmath=_SUM_MATH)
-def adr_measure(u, v, f, body, free, lam, f_old, row_num, row_den, row_res):
+def adr_measure(u, v, f, body, row_has_body, inv_lam, f_old, row_num, row_den, row_res):
     """First ADR pass over the nodes, after a force evaluation ``f``.
 
-    ``f_new = free (f + body)``; the local stiffness ``k = -(f_new - f_old) /
-    (lam v)`` (0 where v = 0); per row ``sum u^2 k``, ``sum u^2`` and
-    ``sum f_new^2``; then ``f_old = f_new``.  Returns the three totals.
+    ``inv_lam`` is ``1 / lambda`` on the free components and 0 on the others;
+    ``body`` is read only on the rows with ``row_has_body[iy]`` (NY,) uint8.
+    ``f_new = (f + body)`` where ``inv_lam != 0``, else 0; the local stiffness
+    ``k = -(f_new - f_old) / (lam v)`` (0 where v = 0); per row
+    ``sum u^2 k``, ``sum u^2`` and ``sum f_new^2``; then ``f_old = f_new``.
+    Returns the three totals.  (Five full arrays per pass: the free mask and
+    the body force ride on ``inv_lam`` and the row flags, not arrays of their own.)
     """
     for iy in prange(u.shape[1]):
-        _adr_measure_row(iy, u, v, f, body, free, lam, f_old, row_num, row_den, row_res)
+        _adr_measure_row(iy, u, v, f, body, row_has_body, inv_lam, f_old, row_num, row_den, row_res)
     return _row_totals(row_num, row_den, row_res)
 
 
-
 @njit(inline="always", boundscheck=False)
-def _adr_update_row(iy, u, v, f_new, two_over_lam, a, inv_b, u_single, single):
+def _adr_update_row(iy, u, v, f_new, inv_lam, a, b, u_single, single):
     for c in range(u.shape[0]):
         for ix in range(u.shape[2]):
-            vv = (v[c, iy, ix] * a + f_new[c, iy, ix] * two_over_lam[c, iy, ix]) * inv_b
+            vv = v[c, iy, ix] * a + f_new[c, iy, ix] * inv_lam[c, iy, ix] * b
             v[c, iy, ix] = vv
             uu = u[c, iy, ix] + vv
             u[c, iy, ix] = uu
@@ -144,13 +150,14 @@ def _adr_update_row(iy, u, v, f_new, two_over_lam, a, inv_b, u_single, single):
 
 
 @njit(parallel=True, cache=True, boundscheck=False)
-def adr_update(u, v, f_new, two_over_lam, damping, u_single, single):
+def adr_update(u, v, f_new, inv_lam, damping, u_single, single):
     """Second ADR pass: ``v = ((2 - c) v + 2 f_new / lam) / (2 + c)``, ``u += v``.
 
-    Takes ``2 / lam`` and multiplies by ``1 / (2 + c)``: no division in the loop.
+    As ``v = a v + b f_new inv_lam`` with ``a = (2 - c) / (2 + c)``,
+    ``b = 2 / (2 + c)``: no division in the loop.
     With ``single`` also writes ``u`` into its float32 copy ``u_single``.
     """
-    a = 2.0 - damping
-    inv_b = 1.0 / (2.0 + damping)
+    a = (2.0 - damping) / (2.0 + damping)
+    b = 2.0 / (2.0 + damping)
     for iy in prange(u.shape[1]):
-        _adr_update_row(iy, u, v, f_new, two_over_lam, a, inv_b, u_single, single)
+        _adr_update_row(iy, u, v, f_new, inv_lam, a, b, u_single, single)

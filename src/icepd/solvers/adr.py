@@ -79,9 +79,9 @@ def solve_static(model: Model, *, linear: bool = True, tolerance: float = 1e-6, 
     b_norm = float(np.linalg.norm(body))
     if b_norm == 0.0:
         raise ValueError("static solve needs a load: add a traction boundary condition ([[bc]] type = 'traction')")
-    lam = np.ascontiguousarray(fictitious_density(model))
-    two_over_lam = 2.0 / lam
-    free_u8 = np.ascontiguousarray(free, dtype=np.uint8)
+    lam = fictitious_density(model)
+    inv_lam = np.ascontiguousarray(np.where(free, 1.0 / lam, 0.0))  # 0: held component (no ADR update)
+    row_has_body = np.ascontiguousarray(np.any(body != 0.0, axis=(0, 2)), dtype=np.uint8)
     field_ = ForceField(model, linear=linear, breaking=False, precision=precision)
     u = np.zeros((2,) + model.lattice.shape)
     field_.evaluate(u, energy=False)
@@ -100,10 +100,11 @@ def solve_static(model: Model, *, linear: bool = True, tolerance: float = 1e-6, 
         for it in range(1, max_iterations + 1):
             field_.evaluate(u, energy=False, u_is_current=field_.single)
             # f_old becomes F_int + b on the free components (it is what the update uses)
-            num, den, res2 = adr_measure(u, v, field_.force, body, free_u8, lam, f_old, row_num, row_den, row_res)
+            num, den, res2 = adr_measure(u, v, field_.force, body, row_has_body, inv_lam, f_old, row_num, row_den,
+                                         row_res)
             damping = 2.0 * np.sqrt(num / den) if num > 0.0 and den > 0.0 else 0.0
             damping = min(float(damping), 1.99)
-            adr_update(u, v, f_old, two_over_lam, damping, field_.u_single, field_.single)
+            adr_update(u, v, f_old, inv_lam, damping, field_.u_single, field_.single)
             if it % check_every == 0:
                 residual = float(np.sqrt(res2)) / b_norm
                 history["iteration"].append(it)

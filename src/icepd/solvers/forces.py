@@ -8,6 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..kernels import numba_threads, threads_for
+from ..kernels.buffers import work_array
 from ..kernels.bond_force import BLOCK, gather_forces, half_stencil, pair_forces
 from ..lattice import neighbour_view
 from ..model import Model
@@ -45,7 +46,7 @@ class ForceField:
 
     ``linear`` selects linearised kinematics; ``breaking=False`` uses an
     infinite critical stretch for every bond (the model's bond state is then
-    never changed).  The pair kernel (each bond pair once) is used when the
+    never changed; the pair kernel runs its loop without the break test).  The pair kernel (each bond pair once) is used when the
     two copies of every bond agree, the gather kernel otherwise
     (``self.kernel`` says which).  ``threads`` (default: by problem size,
     :func:`~icepd.kernels.threads_for`) is the number of numba threads its
@@ -66,6 +67,7 @@ class ForceField:
         st = lat.stencil
         self.model = model
         self.linear = bool(linear)
+        self.breaking = bool(breaking)
         self.precision = precision
         self.code = model.bonds.code
         self.c_table = np.ascontiguousarray(model.bonds.c_table, dtype=np.float64)
@@ -88,12 +90,12 @@ class ForceField:
             raise ValueError("precision 'float32' needs the pair kernel: both copies of every bond must have the same "
                              "code and |dj| <= BLOCK")
         fdt = np.float32 if single else np.float64
-        self.force = np.zeros((2, ny, nx), dtype=fdt)
-        self._escr = np.zeros((ny, nx), dtype=fdt)
-        self._tx = np.zeros((ny, nx), dtype=fdt) if pairwise else None
-        self._ty = np.zeros((ny, nx), dtype=fdt) if pairwise else None
-        self._flag = np.zeros((ny, nx), dtype=np.uint8) if pairwise else None
-        self.u_single = np.zeros((2, ny, nx), dtype=np.float32) if single else NO_SINGLE
+        self.force = work_array((2, ny, nx), fdt)
+        self._escr = work_array((ny, nx), fdt)
+        self._tx = work_array((ny, nx), fdt) if pairwise else None
+        self._ty = work_array((ny, nx), fdt) if pairwise else None
+        self._flag = work_array((ny, nx), np.uint8) if pairwise else None
+        self.u_single = work_array((2, ny, nx), np.float32) if single else NO_SINGLE
         if single:
             f32 = lambda a: np.ascontiguousarray(a, dtype=np.float32)  # noqa: E731
             self._tables32 = tuple(f32(a) for a in (self.c_table, self.s0_table, self.xi_x, self.xi_y, self.xi_len,
@@ -137,7 +139,7 @@ class ForceField:
         fx, fy = self.force[0], self.force[1]
         if self.kernel == "pair":
             pair_forces(
-                u[0], u[1], self.code, self.c_table, self.s0_table, self.di, self.dj, self.xi_x, self.xi_y,
+                u[0], u[1], self.code, self.c_table, self.s0_table if self.breaking else None, self.di, self.dj, self.xi_x, self.xi_y,
                 self.xi_len, self.weight_volume, self.half, self.opposite, self.linear, bool(energy),
                 fx, fy, self._escr, self._tx, self._ty, self._flag, self._row_energy, self._row_broken_energy,
                 self._row_broken)
@@ -150,9 +152,9 @@ class ForceField:
     def _kernel32(self, energy: bool) -> None:
         c, s0, xx, xy, xl, wv = self._tables32
         us = self.u_single
-        pair_forces(us[0], us[1], self.code, c, s0, self.di, self.dj, xx, xy, xl, wv, self.half, self.opposite,
-                      self.linear, bool(energy), self.force[0], self.force[1], self._escr, self._tx, self._ty,
-                      self._flag, self._row_energy, self._row_broken_energy, self._row_broken)
+        pair_forces(us[0], us[1], self.code, c, s0 if self.breaking else None, self.di, self.dj, xx, xy, xl, wv, self.half, self.opposite,
+                    self.linear, bool(energy), self.force[0], self.force[1], self._escr, self._tx,
+                    self._ty, self._flag, self._row_energy, self._row_broken_energy, self._row_broken)
 
     def __call__(self, u: np.ndarray, energy: bool = True) -> ForceResult:
         """Force density for displacements ``u`` (2, NY, NX) (m)."""
