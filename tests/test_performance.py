@@ -211,8 +211,8 @@ def test_dynamic_solver_matches_numpy_verlet_with_breaking(linear):
         assert np.allclose(res.history[key], rh[key], rtol=1e-9, atol=1e-9 * scale), key
 
 
-def reference_adr(model, linear, iterations):
-    """The original NumPy ADR loop (no convergence check)."""
+def reference_adr(model, linear, iterations, tolerance=0.0):
+    """The original NumPy ADR loop; stops early once the residual is below ``tolerance``."""
     loads = model.loads
     free = loads.free
     body = np.where(free, loads.body_force, 0.0)
@@ -233,6 +233,8 @@ def reference_adr(model, linear, iterations):
         v /= 2.0 + damping
         u += v
         f_old = f_new
+        if float(np.linalg.norm(f_old)) < tolerance * float(np.linalg.norm(body)):
+            break
     return u, float(np.linalg.norm(f_old)) / float(np.linalg.norm(body))
 
 
@@ -248,10 +250,11 @@ def test_static_solver_matches_numpy_adr(linear):
     assert res.iterations == its
     assert np.allclose(res.u, ru, rtol=1e-9, atol=1e-9 * np.abs(ru).max())
     assert res.residual == pytest.approx(r_res, rel=1e-9)
+    # converged, each on its own path (how many iterations that takes moves with round-off)
     res = solve_static(model, linear=linear, tolerance=1e-9, quiet=True)
     assert res.converged
-    ru, r_res = reference_adr(model, linear, res.iterations)
-    assert r_res < 1e-8
+    ru, r_res = reference_adr(model, linear, 20 * res.iterations, tolerance=1e-9)
+    assert r_res < 1e-9
     assert np.abs(res.u - ru).max() < 1e-6 * np.abs(ru).max()
 
 
@@ -323,3 +326,23 @@ def test_float32_solvers_track_float64(linear):
     assert s32.converged
     err64, err32 = (np.abs(s.u - exact).max() / np.abs(exact).max() for s in (s64, s32))
     assert err32 / s32.residual < 2 * err64 / s64.residual
+
+
+@pytest.mark.parametrize("linear", [True, False])
+def test_fused_adr_sweep_equals_separate_passes(linear, monkeypatch):
+    """One sweep per ADR iteration (update, forces, measure) gives the separate passes' result bit for bit."""
+    import icepd.solvers.adr as adr
+
+    model = fracture_model(30)
+    lat = model.lattice
+    body = np.array(model.loads.body_force, copy=True)
+    body[1][lat.edge_row("top")] += 1e6 / lat.dx
+    import dataclasses
+
+    loaded = dataclasses.replace(model, loads=dataclasses.replace(model.loads, body_force=body))
+    runs = []
+    for fused in (True, False):
+        monkeypatch.setattr(adr, "FUSED", fused)
+        runs.append(solve_static(loaded, linear=linear, tolerance=0.0, max_iterations=60, check_every=20, quiet=True))
+    assert np.array_equal(runs[0].u, runs[1].u) and np.any(runs[0].u != 0)
+    assert np.array_equal(runs[0].history["residual"], runs[1].history["residual"])

@@ -13,7 +13,7 @@ from contextlib import contextmanager
 
 import numba
 
-from . import bond_force, bond_state, integrate
+from . import adr_fused, bond_force, bond_state, integrate
 
 #: directed bonds below which a problem runs on one thread
 PARALLEL_MIN_BONDS = 120_000
@@ -44,4 +44,4 @@ def all_kernels() -> tuple:
     return (bond_force.pair_forces, bond_force.gather_forces, integrate.kick_drift,
             integrate.masked_square_sum, integrate.sparse_dot, integrate._row_totals, integrate.adr_measure,
             integrate.adr_update, bond_state.damage_field, bond_state.first_seen_classes,
-            bond_state.broken_census)
+            bond_state.broken_census, adr_fused.adr_iteration)

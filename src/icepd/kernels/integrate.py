@@ -108,6 +108,12 @@ def _adr_measure_row(iy, u, v, f, body, row_has_body, inv_lam, f_old, row_num, r
     row_res[iy] = res
 
 
+#: :func:`_adr_measure_row` as a function of its own, compiled with the row-sum
+#: flags, for kernels that call it from their own parallel loops (inlining it
+#: there would compile it under the caller's flags)
+adr_measure_row = njit(boundscheck=False, fastmath=_SUM_MATH)(_adr_measure_row.py_func)
+
+
 @njit(cache=True, boundscheck=False)
 def _row_totals(row_num, row_den, row_res):
     tn = 0.0
@@ -149,6 +155,12 @@ def _adr_update_row(iy, u, v, f_new, inv_lam, a, b, u_single, single):
                 u_single[c, iy, ix] = uu
 
 
+@njit(inline="always")
+def adr_update_coefficients(damping):
+    """``(a, b) = ((2 - c) / (2 + c), 2 / (2 + c))`` of the ADR velocity update for damping c."""
+    return (2.0 - damping) / (2.0 + damping), 2.0 / (2.0 + damping)
+
+
 @njit(parallel=True, cache=True, boundscheck=False)
 def adr_update(u, v, f_new, inv_lam, damping, u_single, single):
     """Second ADR pass: ``v = ((2 - c) v + 2 f_new / lam) / (2 + c)``, ``u += v``.
@@ -157,7 +169,6 @@ def adr_update(u, v, f_new, inv_lam, damping, u_single, single):
     ``b = 2 / (2 + c)``: no division in the loop.
     With ``single`` also writes ``u`` into its float32 copy ``u_single``.
     """
-    a = (2.0 - damping) / (2.0 + damping)
-    b = 2.0 / (2.0 + damping)
+    a, b = adr_update_coefficients(damping)
     for iy in prange(u.shape[1]):
         _adr_update_row(iy, u, v, f_new, inv_lam, a, b, u_single, single)

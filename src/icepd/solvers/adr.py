@@ -26,11 +26,15 @@ import numpy as np
 
 from ..model import Model
 from ..kernels import numba_threads
+from ..kernels.adr_fused import adr_iteration
 from ..kernels.integrate import adr_measure, adr_update
 from .forces import ForceField
 from .progress import progress_bar
 
 SAFETY = 1.2
+#: run each iteration as one sweep (:func:`adr_iteration`); False: the separate passes
+#: (the tests check that both give the same result bit for bit)
+FUSED = True
 
 
 @dataclass
@@ -67,8 +71,11 @@ def solve_static(model: Model, *, linear: bool = True, tolerance: float = 1e-6, 
                  check_every: int = 20, quiet: bool = False, precision: str = "float64") -> StaticResult:
     """Relax to static equilibrium under the model's body forces (no bond breaking).
 
-    Each iteration is one force evaluation and two fused node passes
-    (:func:`adr_measure`: local stiffness sums and residual; :func:`adr_update`).
+    Each iteration is one force evaluation and two node passes
+    (:func:`adr_measure`: local stiffness sums and residual; :func:`adr_update`),
+    run as one sweep (:func:`~icepd.kernels.adr_fused.adr_iteration`) with
+    the pair kernel: iteration n's update is applied at the start of sweep
+    n + 1 (and after the last one), the same arithmetic in the same order.
     ``precision="float32"`` evaluates forces in single precision; the
     residual then stalls near 3e-6 and convergence takes more iterations,
     so it suits only loose tolerances.
@@ -96,15 +103,23 @@ def solve_static(model: Model, *, linear: bool = True, tolerance: float = 1e-6, 
     residual, converged, it = float("inf"), False, 0
     t0 = time.perf_counter()
     bar = progress_bar(max_iterations, "static (ADR)", quiet)
+    fused = FUSED and field_.kernel == "pair"
+    damping = 0.0
     with numba_threads(field_.threads):  # node passes as the force kernel
         for it in range(1, max_iterations + 1):
-            field_.evaluate(u, energy=False, u_is_current=field_.single)
             # f_old becomes F_int + b on the free components (it is what the update uses)
-            num, den, res2 = adr_measure(u, v, field_.force, body, row_has_body, inv_lam, f_old, row_num, row_den,
-                                         row_res)
+            if fused:  # the previous iteration's update, the forces and the measure in one sweep
+                num, den, res2 = adr_iteration(*field_.pair_arguments(u, energy=False), u, v, field_.force, body,
+                                               row_has_body, inv_lam, f_old, it > 1, damping, field_.u_single,
+                                               field_.single, row_num, row_den, row_res)
+            else:
+                if it > 1:
+                    adr_update(u, v, f_old, inv_lam, damping, field_.u_single, field_.single)
+                field_.evaluate(u, energy=False, u_is_current=field_.single)
+                num, den, res2 = adr_measure(u, v, field_.force, body, row_has_body, inv_lam, f_old, row_num,
+                                             row_den, row_res)
             damping = 2.0 * np.sqrt(num / den) if num > 0.0 and den > 0.0 else 0.0
             damping = min(float(damping), 1.99)
-            adr_update(u, v, f_old, inv_lam, damping, field_.u_single, field_.single)
             if it % check_every == 0:
                 residual = float(np.sqrt(res2)) / b_norm
                 history["iteration"].append(it)
@@ -115,6 +130,7 @@ def solve_static(model: Model, *, linear: bool = True, tolerance: float = 1e-6, 
                 if residual < tolerance:
                     converged = True
                     break
+        adr_update(u, v, f_old, inv_lam, damping, field_.u_single, field_.single)  # the last iteration's update
         bar.close()
     wall = time.perf_counter() - t0
     rate = field_.bond_updates * it / wall if wall > 0 else float("nan")

@@ -127,34 +127,34 @@ class ForceField:
             if self.single:
                 if not u_is_current:
                     np.copyto(self.u_single, u, casting="same_kind")
-                self._kernel32(energy)
-            else:
-                self._kernel(u, energy)
+            self._kernel(u, energy)
         broken = int(self._row_broken.sum()) // 2
         broken_energy = float(self._row_broken_energy.sum()) * self.volume if broken else 0.0
         elastic = float(self._row_energy.sum()) * self.volume if energy else math.nan
         return elastic, broken_energy, broken
 
+    def pair_arguments(self, u: np.ndarray, energy: bool) -> tuple:
+        """The arguments of :func:`~icepd.kernels.bond_force.pair_forces` for displacements ``u``
+        (2, NY, NX) (in float32 it reads ``self.u_single`` instead), writing ``self.force``."""
+        if self.kernel != "pair":
+            raise ValueError("pair_arguments: this field uses the gather kernel")
+        if self.single:
+            c, s0, xx, xy, xl, wv = self._tables32
+            u = self.u_single
+        else:
+            c, s0, xx, xy, xl, wv = self.c_table, self.s0_table, self.xi_x, self.xi_y, self.xi_len, self.weight_volume
+        return (u[0], u[1], self.code, c, s0 if self.breaking else None, self.di, self.dj, xx, xy, xl, wv, self.half,
+                self.opposite, self.linear, bool(energy), self.force[0], self.force[1], self._escr, self._tx, self._ty,
+                self._flag, self._row_energy, self._row_broken_energy, self._row_broken)
+
     def _kernel(self, u: np.ndarray, energy: bool) -> None:
-        fx, fy = self.force[0], self.force[1]
         if self.kernel == "pair":
-            pair_forces(
-                u[0], u[1], self.code, self.c_table, self.s0_table if self.breaking else None, self.di, self.dj, self.xi_x, self.xi_y,
-                self.xi_len, self.weight_volume, self.half, self.opposite, self.linear, bool(energy),
-                fx, fy, self._escr, self._tx, self._ty, self._flag, self._row_energy, self._row_broken_energy,
-                self._row_broken)
+            pair_forces(*self.pair_arguments(u, energy))
         else:
             gather_forces(
                 u[0], u[1], self.code, self.c_table, self.s0_table, self.di, self.dj, self.xi_x, self.xi_y,
-                self.xi_len, self.weight_volume, self.linear, bool(energy), fx, fy, self._escr,
+                self.xi_len, self.weight_volume, self.linear, bool(energy), self.force[0], self.force[1], self._escr,
                 self._row_energy, self._row_broken_energy, self._row_broken)
-
-    def _kernel32(self, energy: bool) -> None:
-        c, s0, xx, xy, xl, wv = self._tables32
-        us = self.u_single
-        pair_forces(us[0], us[1], self.code, c, s0 if self.breaking else None, self.di, self.dj, xx, xy, xl, wv, self.half, self.opposite,
-                    self.linear, bool(energy), self.force[0], self.force[1], self._escr, self._tx,
-                    self._ty, self._flag, self._row_energy, self._row_broken_energy, self._row_broken)
 
     def __call__(self, u: np.ndarray, energy: bool = True) -> ForceResult:
         """Force density for displacements ``u`` (2, NY, NX) (m)."""

@@ -1,0 +1,67 @@
+"""One ADR iteration as one parallel sweep: node update, forces, node measure.
+
+The unfused iteration is three sweeps over the grid: the pair kernel
+(:func:`icepd.kernels.bond_force.pair_forces`), then the measure pass and
+the update pass of :mod:`icepd.kernels.integrate`.  Each pass streams five
+node arrays through the caches again, and at N = 400 the two passes cost
+about a fifth of the iteration.  Here they ride along with the pair kernel's
+row blocks while the block's rows are in cache:
+
+- phase 0 (even blocks): each even block first applies the *previous*
+  iteration's update (:func:`_adr_update_row`) to its own rows and to the
+  rows of the odd block after it (nobody else reads those in phase 0), then
+  computes its pairs;
+- phase 1 (odd blocks): after its pairs, an odd block's rows and those of the
+  even block after it are final (the even block before it and it itself were
+  the only writers), so it measures them (:func:`adr_measure_row`); odd
+  block 1 also measures block 0.
+
+The arithmetic is that of update, forces, measure done one after the other,
+and row sums are reduced in row order, so results are the same bit for bit
+as the unfused iteration, on any number of threads.
+"""
+
+from __future__ import annotations
+
+from numba import njit, prange
+
+from .bond_force import BLOCK, _pair_block
+from .integrate import _adr_update_row, _row_totals, adr_measure_row, adr_update_coefficients
+
+
+@njit(parallel=True, cache=True, boundscheck=False)
+def adr_iteration(ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len, weight_volume, half, opposite,
+                  linear, want_energy, fx, fy, escr, tx, ty, flag, row_energy, row_broken_energy, row_broken_count,
+                  u, v, f, body, row_has_body, inv_lam, f_old, update, damping, u_single, single,
+                  row_num, row_den, row_res):
+    """``update`` (bool): first ``v = a v + b f_old inv_lam; u += v`` with the
+    coefficients of ``damping`` (:func:`icepd.kernels.integrate.adr_update`);
+    then the forces at the new ``u`` (the arguments of
+    :func:`~icepd.kernels.bond_force.pair_forces`, whose ``ux, uy`` must be
+    views of ``u``, or of ``u_single`` in float32, and ``fx, fy`` of ``f``);
+    then :func:`~icepd.kernels.integrate.adr_measure` (``f_old`` becomes the
+    new ``f_new``).  Returns the measure's three totals.
+    """
+    ny = u.shape[1]
+    a, b = adr_update_coefficients(damping)
+    nblocks = (ny + BLOCK - 1) // BLOCK
+    for p in prange((nblocks + 1) // 2):
+        blk = 2 * p
+        if update:
+            for iy in range(blk * BLOCK, min(ny, (blk + 2) * BLOCK)):
+                _adr_update_row(iy, u, v, f_old, inv_lam, a, b, u_single, single)
+        _pair_block(blk, True, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len, weight_volume,
+                    half, opposite, linear, want_energy, fx, fy, escr, tx, ty, flag, row_energy, row_broken_energy,
+                    row_broken_count)
+    for p in prange(nblocks // 2):
+        blk = 2 * p + 1
+        _pair_block(blk, False, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len, weight_volume,
+                    half, opposite, linear, want_energy, fx, fy, escr, tx, ty, flag, row_energy, row_broken_energy,
+                    row_broken_count)
+        first = 0 if blk == 1 else blk * BLOCK
+        for iy in range(first, min(ny, (blk + 2) * BLOCK)):
+            adr_measure_row(iy, u, v, f, body, row_has_body, inv_lam, f_old, row_num, row_den, row_res)
+    if nblocks == 1:  # no odd block: measure the only one here
+        for iy in range(ny):
+            adr_measure_row(iy, u, v, f, body, row_has_body, inv_lam, f_old, row_num, row_den, row_res)
+    return _row_totals(row_num, row_den, row_res)
