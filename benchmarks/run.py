@@ -12,7 +12,7 @@ Writes ``benchmarks/results.json`` and prints:
 Options: ``--quick`` (small sizes, for a smoke test), ``--passes K`` (repeat
 everything K times, keep the fastest of each measurement), ``--run-case`` (also
 time ``icepd run cases/fracture.toml`` at N = 400, 2500 steps, in a
-subprocess with a warm cache), ``--out PATH``.
+subprocess with a warm cache, with its figures and without), ``--out PATH``.
 
 Timings are wall clock, best of repeats: on a shared machine the best run is
 the least disturbed one; compare numbers from the same run only.
@@ -130,23 +130,27 @@ def rate_during_fracture(n: int, steps: int = 2500, every: int = 100) -> dict:
 
 
 def run_case_timing(n: int = 400) -> dict:
-    """Wall time of ``icepd run cases/fracture.toml`` at N (cache warmed by a short run first)."""
+    """Wall time of ``icepd run cases/fracture.toml`` at N, as a user runs it (figures
+    and all), and again with ``--no-figures``; the numba cache is warmed by a short run first."""
     exe = [sys.executable, "-m", "icepd.cli"]
+    base = ["run", str(ROOT / "cases" / "fracture.toml"), "--set", f"grid.nx={n}", "--set", f"grid.ny={n}", "--quiet"]
+    out = {"n": n}
     with tempfile.TemporaryDirectory() as tmp:
-        base = ["run", str(ROOT / "cases" / "fracture.toml"), "--set", f"grid.nx={n}", "--set", f"grid.ny={n}",
-                "--quiet", "--no-figures"]
-        subprocess.run(exe + base + ["--set", "solver.steps=5", "--out", f"{tmp}/warm"], check=True,
+        subprocess.run(exe + base + ["--no-figures", "--set", "solver.steps=5", "--out", f"{tmp}/warm"], check=True,
                        capture_output=True, cwd=ROOT)
-        t0 = time.perf_counter()
-        proc = subprocess.run(exe + base + ["--out", f"{tmp}/run"], check=True, capture_output=True, text=True,
-                              cwd=ROOT)
-        wall = time.perf_counter() - t0
-        summary = json.loads((Path(tmp) / "run" / "summary.json").read_text())
-    cmd = f"icepd run cases/fracture.toml --set grid.nx={n} --set grid.ny={n} --quiet --no-figures"
-    return {"n": n, "command": cmd,
-            "wall_seconds": wall, "solver_seconds": summary.get("solver_seconds"),
-            "steps": summary.get("steps"), "broken_bonds": summary.get("broken_bonds"),
-            "bond_updates_per_second": summary.get("bond_updates_per_second"), "stdout": proc.stdout.strip()}
+        for key, extra in (("", []), ("no_figures_", ["--no-figures"])):
+            t0 = time.perf_counter()
+            proc = subprocess.run(exe + base + extra + ["--out", f"{tmp}/run{key}"], check=True, capture_output=True,
+                                  text=True, cwd=ROOT)
+            wall = time.perf_counter() - t0
+            summary = json.loads((Path(tmp) / f"run{key}" / "summary.json").read_text())
+            out[f"{key}command"] = " ".join(["icepd"] + base[:1] + ["cases/fracture.toml"] + base[2:] + extra)
+            out[f"{key}wall_seconds"] = wall
+            out[f"{key}solver_seconds"] = summary.get("solver_seconds")
+            if not key:
+                out.update(steps=summary.get("steps"), broken_bonds=summary.get("broken_bonds"),
+                           bond_updates_per_second=summary.get("bond_updates_per_second"), stdout=proc.stdout.strip())
+    return out
 
 
 def measure_all(args, say) -> dict:
@@ -267,7 +271,7 @@ def main(argv=None) -> int:
     if "run_case" in result:
         rc = result["run_case"]
         print(f"`{rc['command']}`: {rc['wall_seconds']:.1f} s wall ({rc['solver_seconds']:.1f} s solver), "
-              f"{rc['broken_bonds']} bonds broken\n")
+              f"{rc['broken_bonds']} bonds broken; with --no-figures {rc['no_figures_wall_seconds']:.1f} s\n")
     print(f"written {args.out}")
     return 0
 

@@ -28,7 +28,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy import ndimage, optimize
 
 from .bonds import KIND_GRAIN_BOUNDARY, damage
 from .kernels.bond_state import broken_census, damage as fast_damage
@@ -66,6 +65,8 @@ def rayleigh_speed(E: float, density: float, nu: float = 1.0 / 3.0) -> float:
 
     def f(x):
         return (2.0 - x * x) ** 2 - 4.0 * math.sqrt(1.0 - x * x * r) * math.sqrt(1.0 - x * x)
+
+    from scipy import optimize  # scipy is imported only where used: it costs a static run 0.3 s
 
     return cs * optimize.brentq(f, 0.5, 0.9999)
 
@@ -117,6 +118,8 @@ class FractureObserver:
             out[f"reaction_{edge}_y"] = float(state.force[1][mask].sum()) * self.volume
         if self.tips:
             damaged = (fast_damage(model.lattice, model.bonds) > DAMAGE_THRESHOLD) & self.real
+            from scipy import ndimage
+
             labels, _ = ndimage.label(damaged, structure=np.ones((3, 3), dtype=int))
             for i, (tip, near, ahead) in enumerate(zip(self.tips, self.notch_nodes, self.ahead)):
                 ids = np.unique(labels[near & damaged])

@@ -218,9 +218,7 @@ def solve_cauchy_born(model, traction: float, mesh_size: float, *, linearised: b
         if linearised:
             residual = None  # not evaluated: the linear solution of the tangent at F = I
             break
-    sol = FemSolution(mesh_size=max(lx / nx, ly / ny), n_elements=int(mesh.nelements), _basis=basis, _dofs=u,
-                      _extent=(float(lx), float(ly)))
-    return sol, it, residual
+    return FemSolution.on_grid(basis, u, lx, ly, nx, ny), it, residual
 
 
 def validate(case: Case, out: str | Path | None, quiet: bool = True, *, fem_mesh_size: float | None = None,

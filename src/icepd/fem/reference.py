@@ -73,6 +73,13 @@ class FemSolution:
     _dofs: np.ndarray = field(repr=False, compare=False)
     _extent: tuple[float, float] = field(repr=False, compare=False)
 
+    @classmethod
+    def on_grid(cls, basis: Basis, dofs: np.ndarray, lx: float, ly: float, nx: int, ny: int) -> "FemSolution":
+        """The solution ``dofs`` (the basis's displacement dofs, m) on an ``nx`` x ``ny``
+        element grid over the ``lx`` x ``ly`` plate (m)."""
+        return cls(mesh_size=max(lx / nx, ly / ny), n_elements=int(basis.mesh.nelements), _basis=basis,
+                   _dofs=np.asarray(dofs), _extent=(float(lx), float(ly)))
+
     def sample(self, points: np.ndarray) -> np.ndarray:
         """Displacements at ``points``.
 
@@ -177,13 +184,7 @@ def _solve(lx, ly, stiffness_at, traction, bottom, element, nx, ny) -> FemSoluti
         fixed = np.concatenate([bottom_dofs.all("u^2"), basis.get_dofs(nodes=corner).all("u^1")])
     # Minimum-degree ordering on A^T + A: ~4x faster than SuperLU's default here.
     dofs = solve(*condense(K, f, D=fixed), solver=solver_direct_scipy(permc_spec="MMD_AT_PLUS_A"))
-    return FemSolution(
-        mesh_size=max(lx / nx, ly / ny),
-        n_elements=int(mesh.nelements),
-        _basis=basis,
-        _dofs=dofs,
-        _extent=(float(lx), float(ly)),
-    )
+    return FemSolution.on_grid(basis, dofs, lx, ly, nx, ny)
 
 
 def solve_plate(
