@@ -45,22 +45,19 @@ def adr_iteration(ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, x
     ny = u.shape[1]
     a, b = adr_update_coefficients(damping)
     nblocks = (ny + BLOCK - 1) // BLOCK
-    for p in prange((nblocks + 1) // 2):
-        blk = 2 * p
-        if update:
-            for iy in range(blk * BLOCK, min(ny, (blk + 2) * BLOCK)):
-                _adr_update_row(iy, u, v, f_old, inv_lam, a, b, u_single, single)
-        _pair_block(blk, True, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len, weight_volume,
-                    half, opposite, linear, want_energy, fx, fy, escr, tx, ty, flag, row_energy, row_broken_energy,
-                    row_broken_count)
-    for p in prange(nblocks // 2):
-        blk = 2 * p + 1
-        _pair_block(blk, False, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len, weight_volume,
-                    half, opposite, linear, want_energy, fx, fy, escr, tx, ty, flag, row_energy, row_broken_energy,
-                    row_broken_count)
-        first = 0 if blk == 1 else blk * BLOCK
-        for iy in range(first, min(ny, (blk + 2) * BLOCK)):
-            adr_measure_row(iy, u, v, f, body, row_has_body, inv_lam, f_old, row_num, row_den, row_res)
+    for phase in range(2):  # one prange body (one inlined copy of the block code, as pair_forces)
+        for p in prange((nblocks + 1 - phase) // 2):
+            blk = 2 * p + phase
+            if phase == 0 and update:
+                for iy in range(blk * BLOCK, min(ny, (blk + 2) * BLOCK)):
+                    _adr_update_row(iy, u, v, f_old, inv_lam, a, b, u_single, single)
+            _pair_block(blk, phase == 0, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len,
+                        weight_volume, half, opposite, linear, want_energy, fx, fy, escr, tx, ty, flag, row_energy,
+                        row_broken_energy, row_broken_count)
+            if phase == 1:
+                first = 0 if blk == 1 else blk * BLOCK
+                for iy in range(first, min(ny, (blk + 2) * BLOCK)):
+                    adr_measure_row(iy, u, v, f, body, row_has_body, inv_lam, f_old, row_num, row_den, row_res)
     if nblocks == 1:  # no odd block: measure the only one here
         for iy in range(ny):
             adr_measure_row(iy, u, v, f, body, row_has_body, inv_lam, f_old, row_num, row_den, row_res)

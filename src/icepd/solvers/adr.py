@@ -90,34 +90,39 @@ def solve_static(model: Model, *, linear: bool = True, tolerance: float = 1e-6, 
     inv_lam = np.ascontiguousarray(np.where(free, 1.0 / lam, 0.0))  # 0: held component (no ADR update)
     row_has_body = np.ascontiguousarray(np.any(body != 0.0, axis=(0, 2)), dtype=np.uint8)
     field_ = ForceField(model, linear=linear, breaking=False, precision=precision)
+    fused = FUSED and field_.kernel == "pair"
+    ny = model.lattice.shape[0]
+    row_num, row_den, row_res = np.zeros(ny), np.zeros(ny), np.zeros(ny)
     u = np.zeros((2,) + model.lattice.shape)
-    field_.evaluate(u, energy=False)
-    f_old = np.where(free, field_.force + body, 0.0)
-    v = np.where(free, 0.5 * f_old / lam, 0.0)
+    v = np.zeros_like(u)
+    f_old = np.zeros_like(u)
+
+    def sweep(update: bool, damping: float):
+        """The previous iteration's update (if ``update``), the forces, the measure: ``(num, den, res2)``."""
+        if fused:  # one sweep over the grid
+            return adr_iteration(*field_.pair_arguments(u, energy=False), u, v, field_.force, body, row_has_body,
+                                 inv_lam, f_old, update, damping, field_.u_single, field_.single, row_num, row_den,
+                                 row_res)
+        if update:
+            adr_update(u, v, f_old, inv_lam, damping, field_.u_single, field_.single)
+        field_.evaluate(u, energy=False, u_is_current=field_.single)
+        return adr_measure(u, v, field_.force, body, row_has_body, inv_lam, f_old, row_num, row_den, row_res)
+
+    with numba_threads(field_.threads):
+        sweep(False, 0.0)  # F^0: f_old = F_int + b on the free components (v = 0: no stiffness estimate)
+    v[...] = 0.5 * f_old / lam  # v^(1/2); 0 on held components, where f_old is 0
     u += v
     if field_.single:
         np.copyto(field_.u_single, u, casting="same_kind")
-    ny = model.lattice.shape[0]
-    row_num, row_den, row_res = np.zeros(ny), np.zeros(ny), np.zeros(ny)
     history = {"iteration": [], "residual": [], "damping": []}
     residual, converged, it = float("inf"), False, 0
     t0 = time.perf_counter()
     bar = progress_bar(max_iterations, "static (ADR)", quiet)
-    fused = FUSED and field_.kernel == "pair"
     damping = 0.0
     with numba_threads(field_.threads):  # node passes as the force kernel
         for it in range(1, max_iterations + 1):
             # f_old becomes F_int + b on the free components (it is what the update uses)
-            if fused:  # the previous iteration's update, the forces and the measure in one sweep
-                num, den, res2 = adr_iteration(*field_.pair_arguments(u, energy=False), u, v, field_.force, body,
-                                               row_has_body, inv_lam, f_old, it > 1, damping, field_.u_single,
-                                               field_.single, row_num, row_den, row_res)
-            else:
-                if it > 1:
-                    adr_update(u, v, f_old, inv_lam, damping, field_.u_single, field_.single)
-                field_.evaluate(u, energy=False, u_is_current=field_.single)
-                num, den, res2 = adr_measure(u, v, field_.force, body, row_has_body, inv_lam, f_old, row_num,
-                                             row_den, row_res)
+            num, den, res2 = sweep(it > 1, damping)
             damping = 2.0 * np.sqrt(num / den) if num > 0.0 and den > 0.0 else 0.0
             damping = min(float(damping), 1.99)
             if it % check_every == 0:
