@@ -106,3 +106,46 @@ def test_time_step_above_bound_is_refused():
     bound = model.stable_time_step()
     with pytest.raises(StabilityError, match="solver.dt"):
         solve_dynamic(model, dt=1.5 * bound, steps=1, quiet=True)
+
+
+def test_velocity_ramp_moves_the_layer_by_the_integral_and_balances_energy():
+    """A layer ramped over T moves u = v0 t^2 / (2 T) up to T and v0 (t - T/2) after; the
+    energy balance holds as for a step start; ramp = 0 is the step start, bit for bit."""
+    ramp = 80 * 2e-9
+    bc = [dict(b) for b in PULLED["bc"]]
+    velocity_bcs = [b for b in bc if b["type"] == "velocity"]
+    for b in velocity_bcs:
+        b["ramp"] = ramp
+    model = build_model(make_case(PULLED, **{"bc": bc, "solver.steps": 200}))
+    left = model.loads.driven[0] & model.lattice.layer_mask("left")[None][0]
+    seen = {}
+
+    def layer_position(model, state):
+        seen[state.step] = float(np.mean(state.u[0][left]))
+        return {}
+
+    res = solve_dynamic(model, dt=2e-9, steps=200, history_every=10, observers=[layer_position], quiet=True)
+    for step, u in seen.items():
+        t = step * 2e-9
+        expected = -0.5 * (t * t / (2 * ramp) if t <= ramp else t - ramp / 2)
+        assert u == pytest.approx(expected, rel=1e-9, abs=1e-18), step
+    h = res.history
+    balance = h["kinetic_energy"] + h["elastic_energy"] + h["dissipated_energy"] - h["external_work"]
+    assert np.abs(balance).max() < 0.01 * h["external_work"].max() and h["external_work"].max() > 0
+    for b in velocity_bcs:
+        b["ramp"] = 0.0
+    step_start = [solve_dynamic(build_model(make_case(PULLED, **extra)), dt=2e-9, steps=50, quiet=True)
+                  for extra in ({"bc": bc}, {})]
+    assert np.array_equal(step_start[0].u, step_start[1].u)
+
+
+@pytest.mark.parametrize("bad,message", [({"ramp": -1e-9}, "ramp: must be a finite time >= 0"),
+                                         ({"type": "fixed", "components": ["x"], "ramp": 1e-9}, "only for type = 'velocity'")])
+def test_bad_ramp_is_refused(bad, message):
+    from icepd.case import CaseError
+
+    bc = [dict(PULLED["bc"][0], **bad)] + [dict(b) for b in PULLED["bc"][1:]]
+    if bad.get("type") == "fixed":
+        bc[0].pop("component"), bc[0].pop("value")
+    with pytest.raises(CaseError, match=message):
+        make_case(PULLED, **{"bc": bc})

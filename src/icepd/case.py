@@ -123,6 +123,8 @@ class BCSpec:
     value: float | None = _spec(None, kind=NUM, doc="velocity (m/s) or traction (Pa), global axis sign")
     at: list | None = _spec(None, kind=list, check=_point, doc="pin: point [x, y] (m); the nearest node is pinned")
     no_fail: bool | None = _spec(None, kind=bool, doc="velocity layers are no-fail zones unless false")
+    ramp: float | None = _spec(None, kind=NUM, doc="velocity: time (s) over which the layer speeds up linearly "
+                               "from rest to value; 0 or absent: moves at value from t = 0 (the paper)")
 
 
 @dataclass(frozen=True)
@@ -344,6 +346,11 @@ def _check_bc(bc: BCSpec, where: str) -> None:
             raise CaseError(f"{where}.components: must be a non-empty list of 'x' and/or 'y', got {bc.components!r}")
     if bc.type == "pin" and bc.at is None:
         raise CaseError(f"{where}.at: required for type = 'pin' (point [x, y] in m)")
+    if bc.ramp is not None:
+        if bc.type != "velocity":
+            raise CaseError(f"{where}.ramp: only for type = 'velocity' (got type = '{bc.type}')")
+        if not (math.isfinite(bc.ramp) and bc.ramp >= 0):
+            raise CaseError(f"{where}.ramp: must be a finite time >= 0 (s), got {bc.ramp!r}")
 
 
 def _check_grains(g: GrainsSpec) -> None:

@@ -77,8 +77,10 @@ def solve_dynamic(model: Model, *, dt: float, steps: int, linear: bool = False, 
                   quiet: bool = False, precision: str = "float64") -> DynamicResult:
     """Integrate ``steps`` steps of size ``dt`` (s) from rest (u = 0).
 
-    Driven components move at their prescribed velocity from t = 0; held
-    components stay at zero.  History is recorded every ``history_every`` steps
+    Driven components move at their prescribed velocity from t = 0, or
+    speed up linearly from rest over their ramp time (``loads.ramp``; each
+    drift uses the velocity at mid-step, so the layer's displacement is the
+    exact integral of the ramp); held components stay at zero.  History is recorded every ``history_every`` steps
     (and at the first and last step); observers add their own entries.
 
     Each step is one force evaluation (:class:`ForceField`, elastic energy
@@ -101,25 +103,33 @@ def solve_dynamic(model: Model, *, dt: float, steps: int, linear: bool = False, 
     hdt = 0.5 * dt
     shape = (2,) + model.lattice.shape
     u = np.zeros(shape)
-    v = np.where(driven, loads.velocity, 0.0)
+    v = np.zeros(shape)
     body = np.ascontiguousarray(np.where(free, loads.body_force, 0.0))
     has_body = bool(np.any(body))
     free_u8 = np.ascontiguousarray(free, dtype=np.uint8)
     field_ = ForceField(model, linear=linear, breaking=breaking, precision=precision)
     single, u_single = field_.single, field_.u_single  # float32: the drift also updates the kernel's copy of u
     driven_idx = np.flatnonzero(driven).astype(np.int64)
-    driven_du = (dt * v.ravel()[driven_idx]).astype(np.float64)  # prescribed: the same every step
+    ramped = bool(np.any(loads.ramp.ravel()[driven_idx] > 0))
+    driven_du = dt * loads.velocity_at(0.0, driven_idx)  # prescribed: the same every step unless ramped
     body_idx = np.flatnonzero(body).astype(np.int64)
     body_vals = body.ravel()[body_idx].astype(np.float64)
     row_scratch = np.zeros(shape[1])
     force_flat = field_.force.reshape(-1)
     v_flat = v.reshape(-1)
+    v_flat[driven_idx] = loads.velocity_at(0.0, driven_idx)
 
     def is_history(step: int) -> bool:
         return step % history_every == 0 or step == steps
 
+    def drive(t_mid: float) -> None:
+        """Ramped layers: the velocity of the coming drift (the one to mid-step time ``t_mid``)."""
+        if ramped:
+            v_flat[driven_idx] = loads.velocity_at(t_mid, driven_idx)
+
     elastic, broken_energy, broken = field_.evaluate(u, energy=True)
     power = sparse_dot(force_flat, driven_idx, driven_du)  # f . du of the driven components, this force
+    force_driven = force_flat[driven_idx].astype(np.float64) if ramped else None  # f_{n-1} at the driven components
     work = 0.0
     dissipated = broken_energy
     broken_total = broken
@@ -141,16 +151,23 @@ def solve_dynamic(model: Model, *, dt: float, steps: int, linear: bool = False, 
         t0 = time.perf_counter()
         bar = progress_bar(steps, "dynamic", quiet)
         # opening half kick and drift of step 1
+        drive(0.5 * dt)
         kick_drift(u, v, field_.force, body, free_u8, has_body, inv_rho, hdt, dt, 1, True, u_single, single)
         for step in range(1, steps + 1):
             # u, v now hold u_n and v_{n-1/2}; du = dt v_{n-1/2}
             if has_body:
                 work += volume * sparse_dot(v_flat, body_idx, body_vals) * dt
-            power_old = power
+            if ramped:  # this step's du of the driven components, against the previous force
+                driven_du = dt * v_flat[driven_idx]
+                power_old = float(np.dot(force_driven, driven_du))
+            else:
+                power_old = power
             want = is_history(step)
             elastic, broken_energy, broken = field_.evaluate(u, energy=want, u_is_current=True)
             power = sparse_dot(force_flat, driven_idx, driven_du)
             work -= 0.5 * volume * (power_old + power)
+            if ramped:
+                force_driven = force_flat[driven_idx].astype(np.float64)
             dissipated += broken_energy
             broken_total += broken
             snap = bool(snapshot_every) and step % snapshot_every == 0
@@ -163,8 +180,10 @@ def solve_dynamic(model: Model, *, dt: float, steps: int, linear: bool = False, 
                     snapshots.append({"step": step, "time": step * dt, "u": u.copy(), "v": v.copy(),
                                       "damage": damage(model.lattice, model.bonds)})
                 if step < steps:
+                    drive((step + 0.5) * dt)
                     kick_drift(u, v, field_.force, body, free_u8, has_body, inv_rho, hdt, dt, 1, True, u_single, single)
             else:
+                drive((step + 0.5) * dt)
                 kick_drift(u, v, field_.force, body, free_u8, has_body, inv_rho, hdt, dt, 2, True, u_single, single)
         bar.close()
     wall = time.perf_counter() - t0
