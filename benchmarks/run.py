@@ -12,7 +12,8 @@ Writes ``benchmarks/results.json`` and prints:
 Options: ``--quick`` (small sizes, for a smoke test), ``--passes K`` (repeat
 everything K times, keep the fastest of each measurement), ``--run-case`` (also
 time ``icepd run cases/fracture.toml`` at N = 400, 2500 steps, in a
-subprocess with a warm cache, with its figures and without), ``--out PATH``.
+subprocess with a warm cache, with its figures and without, and the
+start-up time of tiny cases), ``--out PATH``.
 
 Timings are wall clock, best of repeats: on a shared machine the best run is
 the least disturbed one; compare numbers from the same run only.
@@ -153,6 +154,25 @@ def run_case_timing(n: int = 400) -> dict:
     return out
 
 
+def startup_timing(repeats: int = 3) -> dict:
+    """Wall time of a warm ``icepd run`` of tiny cases (20 x 20 nodes, figures and all): start-up cost."""
+    exe = [sys.executable, "-m", "icepd.cli", "run"]
+    cases = {"static": ["cases/uniaxial.toml"], "fracture": ["cases/fracture.toml"]}
+    out = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for name, case in cases.items():
+            cmd = case + ["--set", "grid.nx=20", "--set", "grid.ny=20", "--quiet"]
+            subprocess.run(exe + cmd + ["--out", f"{tmp}/warm"], check=True, capture_output=True, cwd=ROOT)
+            best = float("inf")
+            for i in range(repeats):
+                t0 = time.perf_counter()
+                subprocess.run(exe + cmd + ["--out", f"{tmp}/{name}{i}"], check=True, capture_output=True, cwd=ROOT)
+                best = min(best, time.perf_counter() - t0)
+            out[f"{name}_command"] = "icepd run " + " ".join(cmd)
+            out[f"{name}_seconds"] = best
+    return out
+
+
 def measure_all(args, say) -> dict:
     """One pass of every measurement."""
     sizes = [40, 60] if args.quick else [100, 200, 400]
@@ -174,6 +194,8 @@ def measure_all(args, say) -> dict:
     if args.run_case:
         say("icepd run at N = 400 ...")
         result["run_case"] = run_case_timing(400)
+        say("start-up (tiny cases) ...")
+        result["startup"] = startup_timing()
     return result
 
 
@@ -218,6 +240,9 @@ def best_of(results: list[dict]) -> dict:
         out["precision"] = min((r["precision"] for r in results), key=lambda x: x["ms_per_step_float64"])
     if "run_case" in results[0]:
         out["run_case"] = min((r["run_case"] for r in results), key=lambda x: x["wall_seconds"])
+    if "startup" in results[0]:
+        out["startup"] = {k: (min(r["startup"][k] for r in results) if k.endswith("_seconds") else v)
+                          for k, v in results[0]["startup"].items()}
     out["passes"] = len(results)
     out["by_pass"] = {
         "step_bond_updates_per_s": {str(rec["n"]): [r["bench"][i]["step_bond_updates_per_s"] for r in results]
@@ -272,6 +297,10 @@ def main(argv=None) -> int:
         rc = result["run_case"]
         print(f"`{rc['command']}`: {rc['wall_seconds']:.1f} s wall ({rc['solver_seconds']:.1f} s solver), "
               f"{rc['broken_bonds']} bonds broken; with --no-figures {rc['no_figures_wall_seconds']:.1f} s\n")
+    if "startup" in result:
+        su = result["startup"]
+        print(f"start-up, warm cache: `{su['static_command']}` {su['static_seconds']:.2f} s, "
+              f"`{su['fracture_command']}` {su['fracture_seconds']:.2f} s\n")
     print(f"written {args.out}")
     return 0
 

@@ -28,7 +28,6 @@ import tempfile
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial import Voronoi, cKDTree
 
 __all__ = [
     "Polycrystal",
@@ -106,6 +105,8 @@ class Polycrystal:
             raise ValueError("points must be finite (no NaN or inf)")
         if pts.shape[0] == 0:
             return np.empty(0, dtype=np.int32)
+        from scipy.spatial import cKDTree  # imported where used: scipy.spatial costs every run 0.3 s
+
         _, idx = cKDTree(self.seeds).query(pts, k=1)
         return np.asarray(idx, dtype=np.int32)
 
@@ -131,6 +132,8 @@ class Polycrystal:
         centre = np.array([lx, ly]) / 2.0
         reach = np.hypot(lx, ly) + np.max(np.linalg.norm(self.seeds - centre, axis=1))
         sentinels = centre + 4.0 * reach * np.array([[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]])
+        from scipy.spatial import Voronoi
+
         vor = Voronoi(np.vstack([self.seeds, sentinels]))
         ridges = np.asarray(vor.ridge_vertices, dtype=np.int64).reshape(-1, 2)
         real = np.all(vor.ridge_points < g, axis=1) & np.all(ridges >= 0, axis=1)
@@ -324,6 +327,8 @@ def _lloyd_step(seeds: np.ndarray, lx: float, ly: float) -> np.ndarray:
     x, y = seeds[:, 0], seeds[:, 1]
     mirrored = np.vstack([seeds, np.column_stack([-x, y]), np.column_stack([2 * lx - x, y]),
                           np.column_stack([x, -y]), np.column_stack([x, 2 * ly - y])])
+    from scipy.spatial import Voronoi
+
     vor = Voronoi(mirrored)
     out = seeds.copy()
     for g in range(seeds.shape[0]):
