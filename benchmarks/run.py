@@ -199,7 +199,8 @@ def measure_all(args, say) -> dict:
     return result
 
 
-ADR_KEYS = ("adr_iterations", "ms_per_adr_iteration", "adr_bond_updates_per_s", "adr_linear_bond_updates_per_s")
+ADR_KEYS = ("adr_iterations", "ms_per_adr_iteration", "adr_bond_updates_per_s", "adr_linear_bond_updates_per_s",
+            "adr_to_step")
 NUMPY_KEYS = ("numpy_ms_per_step", "numpy_bond_updates_per_s", "numpy_max_rel_diff", "numpy_matches")
 
 
@@ -247,6 +248,8 @@ def best_of(results: list[dict]) -> dict:
     out["by_pass"] = {
         "step_bond_updates_per_s": {str(rec["n"]): [r["bench"][i]["step_bond_updates_per_s"] for r in results]
                                     for i, rec in enumerate(results[0]["bench"])},
+        "adr_to_step": {str(rec["n"]): [r["bench"][i].get("adr_to_step") for r in results]
+                        for i, rec in enumerate(results[0]["bench"])},
         "run_case_wall_seconds": [r["run_case"]["wall_seconds"] for r in results if "run_case" in r],
         "whole_fracture_run_bond_updates_per_s": [r["during_fracture"]["whole_run_bond_updates_per_s"]
                                                   for r in results],

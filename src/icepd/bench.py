@@ -13,6 +13,8 @@ repeats (the machine may be shared: the best run is the least disturbed):
 - ``adr_bond_updates_per_s``: adaptive dynamic relaxation iterations
   (same kinematics; a traction is put on the top edge so there is a load);
   ``adr_linear_bond_updates_per_s`` the same with linear kinematics;
+  ``adr_to_step`` the ADR rate over the step rate (the repeats of the two
+  alternate, so both see the same machine);
 - ``numpy_bond_updates_per_s``: the plain NumPy step (reference kernel and
   NumPy velocity Verlet), after checking that the reference kernel gives the
   numba forces on this model (``numpy_max_rel_diff``);
@@ -218,18 +220,27 @@ def measure(n: int, *, steps: int, repeats: int, adr_iterations: int, numpy_step
         rec["threads"] = field.threads
         rec["kernel"] = field.kernel
         time_dynamic(model, dt, 3, 1)  # warm-up: compile or load the cache
-        step_s, res = time_dynamic(model, dt, steps, repeats)
+        if adr:
+            time_adr(model, linear, 3, 1)
+            if not linear:
+                time_adr(model, True, 3, 1)
+        # repeats in alternation, so the step and the ADR iteration see the same machine
+        # (on a shared machine the speed moves by 10-30% from minute to minute)
+        step_s = adr_s = adr_lin_s = float("inf")
+        for _ in range(repeats):
+            s_step, res = time_dynamic(model, dt, steps, 1)
+            step_s = min(step_s, s_step)
+            if adr:
+                adr_s = min(adr_s, time_adr(model, linear, adr_iterations, 1))
+                if not linear:
+                    adr_lin_s = min(adr_lin_s, time_adr(model, True, adr_iterations, 1))
         rec.update(steps=steps, repeats=repeats, ms_per_step=step_s * 1e3, step_bond_updates_per_s=directed / step_s,
                    broken_bonds=int(res.history["broken_bonds"][-1]))
         u_state = res.u
         if adr:
-            time_adr(model, linear, 3, 1)
-            adr_s = time_adr(model, linear, adr_iterations, repeats)
             rec.update(adr_iterations=adr_iterations, ms_per_adr_iteration=adr_s * 1e3,
-                       adr_bond_updates_per_s=directed / adr_s)
+                       adr_bond_updates_per_s=directed / adr_s, adr_to_step=step_s / adr_s)
             if not linear:
-                time_adr(model, True, 3, 1)
-                adr_lin_s = time_adr(model, True, adr_iterations, repeats)
                 rec["adr_linear_bond_updates_per_s"] = directed / adr_lin_s
     if numpy:
         rec["numpy_max_rel_diff"] = numpy_force_check(model, u_state, linear)
