@@ -146,7 +146,7 @@ def plot_fracture_history(hist: dict, path: Path) -> Path:
     """Broken bonds by class, reaction forces and crack extension over time."""
     plt = _plt()
     t = hist["time"] * 1e6
-    fig, axes = _run_figure(plt, 3, (15, 4), left=0.05, right=0.99, top=0.92, wspace=0.25)
+    fig, axes = _run_figure(plt, 3, (15, 4), left=0.06, right=0.99, top=0.92, wspace=0.27)
     ax = axes[0]
     ax.plot(t, hist["broken_grain_boundary"], label="grain boundary")
     ax.plot(t, hist["broken_interior"], label="grain interior")
