@@ -80,8 +80,9 @@ def solve_dynamic(model: Model, *, dt: float, steps: int, linear: bool = False, 
     Driven components move at their prescribed velocity from t = 0, or
     speed up linearly from rest over their ramp time (``loads.ramp``; each
     drift uses the velocity at mid-step, so the layer's displacement is the
-    exact integral of the ramp); held components stay at zero.  History is recorded every ``history_every`` steps
-    (and at the first and last step); observers add their own entries.
+    exact integral of the ramp); held components stay at zero.  History is
+    recorded every ``history_every`` steps (and at the first and last step);
+    observers add their own entries.
 
     Each step is one force evaluation (:class:`ForceField`, elastic energy
     only at history steps) and one fused node pass (:func:`kick_drift`: the

@@ -46,8 +46,9 @@ class ForceField:
 
     ``linear`` selects linearised kinematics; ``breaking=False`` uses an
     infinite critical stretch for every bond (the model's bond state is then
-    never changed; the pair kernel runs its loop without the break test).  The pair kernel (each bond pair once) is used when the
-    two copies of every bond agree, the gather kernel otherwise
+    never changed; the pair kernel runs its loop without the break test).
+    The pair kernel (each bond pair once) is used when the two copies of
+    every bond agree, the gather kernel otherwise
     (``self.kernel`` says which).  ``threads`` (default: by problem size,
     :func:`~icepd.kernels.threads_for`) is the number of numba threads its
     calls use (``self.threads``; the solvers run their node passes under the
