@@ -333,13 +333,9 @@ def test_fused_adr_sweep_equals_separate_passes(linear, monkeypatch):
     """One sweep per ADR iteration (update, forces, measure) gives the separate passes' result bit for bit."""
     import icepd.solvers.adr as adr
 
-    model = fracture_model(30)
-    lat = model.lattice
-    body = np.array(model.loads.body_force, copy=True)
-    body[1][lat.edge_row("top")] += 1e6 / lat.dx
-    import dataclasses
+    from icepd.bench import with_traction
 
-    loaded = dataclasses.replace(model, loads=dataclasses.replace(model.loads, body_force=body))
+    loaded = with_traction(fracture_model(30))
     runs = []
     for fused in (True, False):
         monkeypatch.setattr(adr, "FUSED", fused)
