@@ -6,17 +6,17 @@ that names the key (``grid.nx``) and says what is allowed.  Units are SI.
 
 Overrides use dotted keys, ``grid.nx=100`` or ``bc.1.value=2.0`` (list items
 by index); the value is read as a TOML value, so ``solver.kind="static"``
-and ``solver.kind=static`` both work.
+and ``solver.kind=static`` both work.  Reading files, applying overrides and
+writing TOML are in :mod:`icepd.case_files` (names re-exported here).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any
 
 EDGES = ("left", "right", "bottom", "top")
 COMPONENTS = ("x", "y")
@@ -188,6 +188,9 @@ class Case:
         return _strip_none(_asdict(self))
 
     def to_toml(self) -> str:
+        """The resolved case as TOML text (reads back to an equal case)."""
+        from .case_files import dump_toml
+
         return dump_toml(self.to_dict())
 
 
@@ -376,93 +379,20 @@ def _check_grains(g: GrainsSpec) -> None:
 
 # --------------------------------------------------------------------------- files and overrides
 
-
-def parse_override(text: str) -> tuple[list[str], Any]:
-    """``"grid.nx=100"`` -> (["grid", "nx"], 100).  Values are read as TOML."""
-    if "=" not in text:
-        raise CaseError(f"--set {text!r}: expected KEY=VALUE, e.g. grid.nx=100")
-    key, raw = text.split("=", 1)
-    path = [p for p in key.strip().split(".") if p]
-    if not path:
-        raise CaseError(f"--set {text!r}: empty key")
-    raw = raw.strip()
-    try:
-        value = tomllib.loads(f"v = {raw}")["v"]
-    except tomllib.TOMLDecodeError:
-        value = raw  # bare word: a string
-    return path, value
+# Reading files, --set overrides and writing TOML live in case_files.py; the
+# names stay importable from here (``from icepd.case import load_case``).
+_FILE_API = ("parse_override", "apply_overrides", "read_case_dict", "load_case", "dump_toml")
 
 
-def apply_overrides(data: dict, overrides: Iterable[str]) -> dict:
-    """Return a copy of ``data`` with each ``KEY=VALUE`` override applied."""
-    import copy
+def __getattr__(name):
+    if name in _FILE_API:
+        from . import case_files
 
-    data = copy.deepcopy(data)
-    for text in overrides:
-        path, value = parse_override(text)
-        node: Any = data
-        for i, part in enumerate(path[:-1]):
-            where = ".".join(path[: i + 1])
-            if isinstance(node, list):
-                node = _list_item(node, part, where)
-            else:
-                if part not in node:
-                    if part in ARRAYS:
-                        raise CaseError(f"--set {text}: {where} has no entries to override")
-                    node[part] = {}
-                node = node[part]
-        last = path[-1]
-        if isinstance(node, list):
-            idx = _index(last, ".".join(path))
-            if idx >= len(node):
-                raise CaseError(f"--set {text}: index {idx} out of range")
-            node[idx] = value
-        elif isinstance(node, dict):
-            node[last] = value
-        else:
-            raise CaseError(f"--set {text}: {'.'.join(path[:-1])} is not a table")
-    return data
+        return getattr(case_files, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
-def _index(part: str, where: str) -> int:
-    try:
-        return int(part)
-    except ValueError:
-        raise CaseError(f"{where}: list entries are addressed by index, e.g. bc.0.value") from None
-
-
-def _list_item(node: list, part: str, where: str):
-    idx = _index(part, where)
-    if idx >= len(node):
-        raise CaseError(f"{where}: index {idx} out of range ({len(node)} entries)")
-    return node[idx]
-
-
-def read_case_dict(path: str | Path) -> dict:
-    path = Path(path)
-    if not path.is_file():
-        raise CaseError(f"{path}: case file not found")
-    try:
-        return tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise CaseError(f"{path}: not valid TOML: {exc}") from None
-
-
-def load_case(path: str | Path, overrides: Iterable[str] = ()) -> Case:
-    """Read, override and validate a case file.  Raises :class:`CaseError`."""
-    data = apply_overrides(read_case_dict(path), overrides)
-    case = case_from_dict(data, source=str(path))
-    if case.grains is not None and case.grains.file is not None:
-        grains_file = Path(case.grains.file)
-        if not grains_file.is_absolute():
-            grains_file = Path(path).parent / grains_file
-        if not grains_file.is_file():
-            raise CaseError(f"grains.file: {grains_file} not found")
-        case = dataclasses.replace(case, grains=dataclasses.replace(case.grains, file=str(grains_file)))
-    return case
-
-
-# --------------------------------------------------------------------------- TOML out
+# --------------------------------------------------------------------------- dict out (TOML text: case_files.dump_toml)
 
 
 def _asdict(obj):
@@ -479,31 +409,3 @@ def _strip_none(obj):
     if isinstance(obj, list):
         return [_strip_none(v) for v in obj]
     return obj
-
-
-def _toml_value(v) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, int):
-        return str(v)
-    if isinstance(v, float):
-        return repr(v)
-    if isinstance(v, str):
-        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
-    if isinstance(v, list):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
-    raise TypeError(f"cannot write {type(v).__name__} to TOML")
-
-
-def dump_toml(data: dict) -> str:
-    """Minimal TOML writer for case dicts (scalars, tables, arrays of tables)."""
-    lines = [f"{k} = {_toml_value(v)}" for k, v in data.items() if not isinstance(v, (dict, list)) or (isinstance(v, list) and not (v and isinstance(v[0], dict)))]
-    for k, v in data.items():
-        if isinstance(v, dict):
-            lines.append(f"\n[{k}]")
-            lines += [f"{kk} = {_toml_value(vv)}" for kk, vv in v.items()]
-        elif isinstance(v, list) and v and isinstance(v[0], dict):
-            for item in v:
-                lines.append(f"\n[[{k}]]")
-                lines += [f"{kk} = {_toml_value(vv)}" for kk, vv in item.items()]
-    return "\n".join(lines) + "\n"
