@@ -1,0 +1,93 @@
+"""Memory a case needs, estimated from the case alone, and the check before a run.
+
+One formula, :func:`estimate_bytes`, serves both :meth:`icepd.model.Model.memory_bytes`
+(after the build, with the real bond-code width) and :func:`check_memory`
+(before anything is allocated), so the number the user is refused with is
+the number ``icepd info`` prints.
+"""
+
+from __future__ import annotations
+
+import os
+
+from .case import Case, CaseError
+
+NODE_ARRAYS = 10  # (2, NY, NX) float64 node arrays of model and solver state (u, v, force, loads ...)
+BOND_ARRAYS = 2   # per-bond class codes: current and initial
+
+
+def estimate_bytes(shape: tuple[int, int], stencil_size: int, code_itemsize: int = 1) -> int:
+    """Bytes of model and solver state on a (NY, NX) grid (virtual layers included)
+    with ``stencil_size`` bonds per node: the bond codes plus the node arrays."""
+    ny, nx = shape
+    nodes = int(ny) * int(nx)
+    return BOND_ARRAYS * stencil_size * nodes * code_itemsize + NODE_ARRAYS * 2 * nodes * 8
+
+
+def grid_shape(case: Case) -> tuple[int, int]:
+    """(NY, NX) of the case's grid including virtual layers (nothing allocated)."""
+    from .bc import required_layers
+
+    layers = required_layers(case)
+    return (case.grid.ny + layers["bottom"] + layers["top"], case.grid.nx + layers["left"] + layers["right"])
+
+
+def case_memory_bytes(case: Case) -> int:
+    """:func:`estimate_bytes` for ``case`` before it is built (1-byte bond codes)."""
+    from .lattice import Stencil
+
+    stencil = Stencil(case.dx, case.horizon, case.grid.partial_volume)
+    return estimate_bytes(grid_shape(case), stencil.size)
+
+
+def available_bytes() -> int | None:
+    """Memory available to a new allocation (bytes): psutil if installed, else
+    ``MemAvailable`` of /proc/meminfo; None where neither is known."""
+    try:
+        import psutil
+
+        return int(psutil.virtual_memory().available)
+    except Exception:  # not installed, or no support on this system
+        pass
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    return None
+
+
+def _fmt(n: float) -> str:
+    for unit in ("B", "kB", "MB", "GB", "TB", "PB"):
+        if abs(n) < 1000 or unit == "PB":
+            return f"{n:.3g} {unit}"
+        n /= 1000.0
+    return f"{n:.3g} PB"  # pragma: no cover
+
+
+def check_memory(case: Case, available: int | None = None) -> int:
+    """Refuse (:class:`CaseError` naming grid.nx/grid.ny, with the estimate) a case
+    whose estimated memory exceeds the available memory.  Returns the estimate.
+
+    ``ICEPD_MEMORY_LIMIT`` (bytes) overrides the available memory, e.g. for a
+    job whose memory is capped below what the machine has free.
+    """
+    need = case_memory_bytes(case)
+    limit = os.environ.get("ICEPD_MEMORY_LIMIT")
+    if available is None and limit:
+        try:
+            available = int(float(limit))
+        except ValueError:
+            raise CaseError(f"ICEPD_MEMORY_LIMIT: expected a number of bytes, got {limit!r}") from None
+    if available is None:
+        available = available_bytes()
+    if available is not None and need > available:
+        ny, nx = grid_shape(case)
+        raise CaseError(
+            f"grid.nx, grid.ny: a {case.grid.nx} x {case.grid.ny} grid ({ny * nx:,} nodes with virtual layers) "
+            f"needs about {_fmt(need)} of memory, more than the {_fmt(available)} available; "
+            "choose smaller grid.nx and grid.ny"
+        )
+    return need
