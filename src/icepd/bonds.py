@@ -165,7 +165,11 @@ class BondLaw:
     """Everything needed to give each bond its constant and critical stretch.
 
     ``grain`` is the (NY, NX) grain id of each node (None: isotropic plate);
-    ``grain_direction`` the (G,) snapped lattice-direction index of each grain.
+    ``grain_direction`` the (G,) snapped lattice-direction index of each grain
+    (paper law).  ``c_by_grain_direction`` (G, D) N/m^6, when given, selects
+    the fitted law (:mod:`icepd.crystal_fit`): grain g's constant for bonds
+    along lattice direction d; ``c1``, ``c2_by_direction`` and
+    ``grain_direction`` are then not used for the constants.
     """
 
     c1: float
@@ -174,10 +178,33 @@ class BondLaw:
     c2_by_direction: np.ndarray | None = None
     grain: np.ndarray | None = None
     grain_direction: np.ndarray | None = None
+    c_by_grain_direction: np.ndarray | None = None
+
+
+def fitted_offset_bonds(c_by_grain_direction: np.ndarray, d: int, g_i: np.ndarray, g_j: np.ndarray,
+                        s0_interior: float, s0_grain_boundary: float):
+    """(c, s0, kind) of the bonds of one stencil offset under the fitted law.
+
+    ``d``: the offset's lattice-direction index; ``g_i``/``g_j``: grain ids of
+    the near and far ends, any shape (``g_j = -1``: no far node; such bonds
+    are removed later).  A bond inside a grain gets that grain's constant for
+    direction ``d`` (kind :data:`KIND_TYPE1`, "interior"); a bond between
+    grains i and j gets the springs-in-series combination of the two grains'
+    constants, :func:`icepd.material.harmonic_bond_constant` (Eq 13 with
+    equal halves, l1 = l2, as the paper), with s0_GB (Eq 8).
+    """
+    c_i = c_by_grain_direction[g_i, d]
+    c_j = c_by_grain_direction[np.maximum(g_j, 0), d]
+    interior = g_i == g_j
+    c = np.where(interior, c_i, material.harmonic_bond_constant(c_i, c_j))
+    s0 = np.where(interior, s0_interior, s0_grain_boundary)
+    kind = np.where(interior, KIND_TYPE1, KIND_GRAIN_BOUNDARY).astype(np.int8)
+    return c, s0, kind
 
 
 def assign_bonds(lattice: Lattice, law: BondLaw, cut: np.ndarray, no_fail: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Per-bond (c, s0, kind), each (K, NY, NX), from the bond law (Eqs 9, 13-17, 8).
+    """Per-bond (c, s0, kind), each (K, NY, NX), from the bond law (Eqs 9, 13-17, 8;
+    or the fitted law, :func:`fitted_offset_bonds`).
 
     Bonds that do not exist or are cut get kind 0 and c = 0.
     """
@@ -185,7 +212,14 @@ def assign_bonds(lattice: Lattice, law: BondLaw, cut: np.ndarray, no_fail: np.nd
     c = np.full(shape, law.c1)
     s0 = np.full(shape, law.s0_interior)
     kind = np.full(shape, KIND_TYPE1, dtype=np.int8)
-    if law.grain is not None:
+    if law.grain is not None and law.c_by_grain_direction is not None:
+        dirs = direction_index(lattice)
+        g_j = neighbour_values(lattice, law.grain, fill=-1)
+        for k in range(lattice.stencil.size):
+            c[k], s0[k], kind[k] = fitted_offset_bonds(law.c_by_grain_direction, int(dirs[k]), law.grain, g_j[k],
+                                                       law.s0_interior, law.s0_grain_boundary)
+        c, s0, kind = (lattice.stencil.mirror(a) for a in (c, s0, kind))
+    elif law.grain is not None:
         dirs = direction_index(lattice)[:, None, None]
         g_i = np.broadcast_to(law.grain, shape)
         g_j = neighbour_values(lattice, law.grain, fill=-1)

@@ -82,8 +82,15 @@ class MaterialSpec:
     gbc: float = _spec(1.0, kind=NUM, check=_positive, doc="grain-boundary coefficient s0_GB / s0_GI (Eq 8)")
     q11: float = _spec(12.624e9, kind=NUM, check=_positive, doc="ice: stiffness along the c-axis (Pa)")
     q22: float = _spec(10.328e9, kind=NUM, check=_positive, doc="ice: stiffness across the c-axis (Pa)")
-    q12: float | None = _spec(None, kind=NUM, check=_positive, doc="ice: Q12 (Pa); default Q22/3")
-    calibrate: bool = _spec(True, kind=bool, doc="scale c1 so the lattice sum equals the continuum integral")
+    q12: float | None = _spec(None, kind=NUM, check=_positive,
+                              doc="ice: Q12 (Pa); default Q22/3 (paper), Gammon 2.834e9 (fitted)")
+    q66: float | None = _spec(None, kind=NUM, check=_positive,
+                              doc="ice, crystal = 'fitted': in-plane shear stiffness Q66 (Pa); default Gammon 3.014e9")
+    crystal: str = _spec("paper", kind=str, allowed=("paper", "fitted"),
+                         doc="ice: 'paper' two-family law (Eqs 9-17, c-axes snapped) or 'fitted' constants per "
+                             "lattice direction at the exact angles (README 'Crystal laws')")
+    calibrate: bool = _spec(True, kind=bool, doc="scale c1 so the lattice sum equals the continuum integral "
+                                                "(isotropic and paper law; the fitted law is fitted to the lattice sum)")
 
 
 @dataclass(frozen=True)
@@ -310,14 +317,20 @@ def _check_consistency(case: Case) -> None:
     if m.model == "ice":
         if case.grains is None:
             raise CaseError("grains: material.model = 'ice' needs a [grains] table")
-        q12 = m.q12 if m.q12 is not None else m.q22 / 3.0
-        if m.q11 < m.q22:
-            raise CaseError("material.q11: must be >= material.q22 (Q11 is the stiffness along the c-axis)")
-        if m.q12 is not None and not math.isclose(q12, m.q22 / 3.0, rel_tol=1e-9):
-            raise CaseError(
-                "material.q12: the two-family bond model represents only Q12 = Q66 = Q22/3; "
-                f"omit it or set {m.q22 / 3.0:.6g}"
-            )
+        if m.crystal == "paper":
+            q12 = m.q12 if m.q12 is not None else m.q22 / 3.0
+            if m.q11 < m.q22:
+                raise CaseError("material.q11: must be >= material.q22 (Q11 is the stiffness along the c-axis)")
+            if m.q12 is not None and not math.isclose(q12, m.q22 / 3.0, rel_tol=1e-9):
+                raise CaseError(
+                    "material.q12: the two-family bond model represents only Q12 = Q66 = Q22/3; "
+                    f"omit it or set {m.q22 / 3.0:.6g} (or use material.crystal = 'fitted')"
+                )
+            if m.q66 is not None:
+                raise CaseError("material.q66: the paper law represents only Q66 = Q12 = Q22/3; "
+                                "omit it or use material.crystal = 'fitted'")
+        else:
+            _check_fitted_q(m)
         _check_grains(case.grains)
     elif case.grains is not None:
         raise CaseError("grains: a [grains] table needs material.model = 'ice'")
@@ -332,6 +345,21 @@ def _check_consistency(case: Case) -> None:
     for i, r in enumerate(case.no_fail):
         if not (r.xmin < r.xmax and r.ymin < r.ymax):
             raise CaseError(f"no_fail.{i}: need xmin < xmax and ymin < ymax")
+
+
+def _check_fitted_q(m: MaterialSpec) -> None:
+    """crystal = 'fitted': the given Q and its nearest Cauchy tensor must be positive definite."""
+    from .material import gammon_q
+
+    _, _, g12, g66 = gammon_q()
+    q12 = m.q12 if m.q12 is not None else g12
+    q66 = m.q66 if m.q66 is not None else g66
+    if m.q11 * m.q22 <= q12 * q12:
+        raise CaseError(f"material.q12: Q11 Q22 - Q12^2 must be > 0 (positive definite Q), got Q12 = {q12:.6g}")
+    q = (q12 + 2.0 * q66) / 3.0
+    if m.q11 * m.q22 <= q * q:
+        raise CaseError(f"material.q66: the nearest Cauchy tensor (Q12 = Q66 = (Q12 + 2 Q66)/3 = {q:.6g}) "
+                        "must be positive definite: Q11 Q22 > ((Q12 + 2 Q66)/3)^2")
 
 
 def _check_bc(bc: BCSpec, where: str) -> None:

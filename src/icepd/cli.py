@@ -154,6 +154,9 @@ def cmd_validate(args) -> int:
         r = report[comp]
         print(f"{comp}: rel. L2 error {r['rel_l2'] * 100:.2f}%, max abs error {r['max_abs_error']:.3g} m "
               f"(max |FEM| {r['max_abs_fem']:.3g} m)")
+    for law, r in report.get("real_ice", {}).get("laws", {}).items():
+        print(f"against real-ice FEM (full Q, exact angles), {law} law: u_x {r['u_x']['rel_l2'] * 100:.2f}%, "
+              f"u_y {r['u_y']['rel_l2'] * 100:.2f}%")
     print(f"  results: {out}/ (validation.json, maps and profiles)")
     return 0
 

@@ -57,6 +57,8 @@ def write_h5(path: Path, result: Result) -> None:
             f.create_dataset("grain_seeds", data=model.polycrystal.seeds)
             f.create_dataset("grain_theta", data=model.polycrystal.theta)
             f.create_dataset("grain_theta_snapped", data=model.grain_theta_snapped)
+            for key, value in model.crystal_summary().items():  # which Q the bonds represent
+                f.attrs[key] = value
         hist = f.create_group("history")
         for key, values in result.history.items():
             hist.create_dataset(key, data=np.asarray(values))

@@ -32,6 +32,22 @@ ICE_Q22 = 10.328e9
 ICE_Q12 = ICE_Q22 / 3.0
 ICE_Q66 = ICE_Q12
 
+#: Single-crystal elastic constants of ice at -16 C (Gammon et al. 1983), Pa,
+#: hexagonal, axis 3 = c-axis.
+GAMMON_C11, GAMMON_C12, GAMMON_C13, GAMMON_C33, GAMMON_C44 = 13.929e9, 7.082e9, 5.765e9, 15.010e9, 3.014e9
+
+
+def gammon_q() -> tuple[float, float, float, float]:
+    """Plane-stress ``(Q11, Q22, Q12, Q66)`` (Pa) of single-crystal ice with the c-axis in the plane.
+
+    Plane axis 1 = c-axis (crystal axis 3), plane axis 2 = a basal direction
+    (crystal axis 1), sigma = 0 along the plate normal (crystal axis 2):
+    Q11 = C33 - C13^2/C11 = 12.624 GPa, Q22 = C11 - C12^2/C11 = 10.328 GPa (the
+    paper's values), Q12 = C13 (1 - C12/C11) = 2.834 GPa, Q66 = C44 = 3.014 GPa.
+    """
+    c11, c12, c13, c33, c44 = GAMMON_C11, GAMMON_C12, GAMMON_C13, GAMMON_C33, GAMMON_C44
+    return c33 - c13 * c13 / c11, c11 - c12 * c12 / c11, c13 * (1.0 - c12 / c11), c44
+
 #: Poisson's ratio of 2D bond-based peridynamics (plane stress).
 BOND_BASED_NU = 1.0 / 3.0
 
@@ -72,6 +88,19 @@ def rotated_stiffness(q: np.ndarray, theta: float) -> np.ndarray:
     r = np.array([[cos, -sin], [sin, cos]])  # columns: crystal axes in global frame
     c = np.einsum("ai,bj,ck,dl,ijkl->abcd", r, r, r, r, _voigt_to_tensor(q))
     return _tensor_to_voigt(c)
+
+
+def harmonic_bond_constant(k_i, k_j):
+    """Springs in series (Eq 13 with l1 = l2): ``2 k_i k_j / (k_i + k_j)``, elementwise (N/m^6).
+
+    ``k_i``/``k_j`` are the constants grain i/j give a bond in this direction;
+    0 where both are 0.  For the paper law (k = c1, or c1 + c2 along a grain's
+    c-axis) this is ``c1 + grain_boundary_c2eq(...)`` of Eqs 14-17.
+    """
+    k_i, k_j = np.asarray(k_i, dtype=float), np.asarray(k_j, dtype=float)
+    total = k_i + k_j
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(total > 0.0, 2.0 * k_i * k_j / np.where(total > 0.0, total, 1.0), 0.0)
 
 
 def critical_stretch(Gc: float, E: float, delta: float) -> float:

@@ -31,7 +31,8 @@ class Model:
         density: mass density (kg/m^3)
         polycrystal: grains, or None for an isotropic plate
         grain: (NY, NX) int32 grain id per node (-1 without grains)
-        grain_direction: (G,) index of each grain's snapped lattice direction
+        grain_direction: (G,) index of each grain's snapped lattice direction (paper law;
+            None for the fitted law, which uses the exact angles)
         constants: scalar bond constants for reports (c1, s0 ...)
     """
 
@@ -52,10 +53,30 @@ class Model:
 
     @property
     def grain_theta_snapped(self) -> np.ndarray | None:
-        """(G,) snapped c-axis angle of each grain (rad)."""
+        """(G,) c-axis angle of each grain the bonds represent (rad): snapped to a lattice
+        direction for the paper law, the exact angle for ``crystal = "fitted"``."""
+        if self.polycrystal is not None and self.constants.get("crystal") == "fitted":
+            return self.polycrystal.theta
         if self.grain_direction is None:
             return None
         return bondlib.lattice_directions(self.lattice)[self.grain_direction]
+
+    def crystal_summary(self) -> dict:
+        """Which crystal law and Q the bonds represent (empty for an isotropic plate).
+
+        ``q_given`` / ``q_represented``: crystal-frame ``[Q11, Q22, Q12, Q66]`` (Pa)
+        asked for and represented by the bonds; ``q_distance``: their relative
+        Frobenius distance as 4th-order tensors; ``fit_residual_max`` (fitted law):
+        the worst grain's relative misfit of the lattice stiffness to its target.
+        """
+        k = self.constants
+        if self.polycrystal is None:
+            return {}
+        out = {"crystal": k["crystal"], "q_given": list(k["q_given"]), "q_represented": list(k["q_represented"]),
+               "q_distance": k["q_distance"]}
+        if "fit_residual_max" in k:
+            out["fit_residual_max"] = k["fit_residual_max"]
+        return out
 
     def stable_time_step(self) -> float:
         return bondlib.stable_time_step(self.lattice, self.bonds, self.density)
@@ -94,6 +115,34 @@ def interior_critical_stretch(case: Case) -> float:
     return material.critical_stretch(m.Gc, m.E, case.horizon)
 
 
+def fitted_crystal(case: Case, lattice: Lattice, polycrystal: Polycrystal, constants: dict) -> np.ndarray:
+    """Bond constants (G, D) N/m^6 of the fitted law at the grains' exact angles (:mod:`icepd.crystal_fit`).
+
+    Records in ``constants``: the given Q (``q_given``), the Cauchy tensor the
+    law represents (``q_represented``, crystal frame, Q12 = Q66), their
+    relative Frobenius distance (``q_distance``) and the largest relative
+    misfit of a grain's lattice stiffness to its rotated target
+    (``fit_residual_max``); ``q11, q22, q12`` become the represented values.
+    """
+    from . import crystal_fit
+
+    m = case.material
+    _, _, g12, g66 = material.gammon_q()
+    given = (m.q11, m.q22, m.q12 if m.q12 is not None else g12, m.q66 if m.q66 is not None else g66)
+    target = crystal_fit.nearest_cauchy(*given)
+    q_given, q_target = material.reduced_stiffness(*given), material.reduced_stiffness(*target)
+    c_fit, residual = crystal_fit.fit_grain_constants(lattice, q_target, polycrystal.theta)
+    constants.update({
+        "crystal": "fitted", "calibration": 1.0, "c1": None,
+        "q11": target[0], "q22": target[1], "q12": target[2], "q66": target[3],
+        "q_given": list(given), "q_represented": list(target),
+        "q_distance": crystal_fit.tensor_distance(q_given, q_target) / crystal_fit.tensor_norm(q_given),
+        "fit_residual_max": float(residual.max()),
+        "c_by_grain_direction": c_fit,
+    })
+    return c_fit
+
+
 def build_model(case: Case) -> Model:
     """Discretise ``case``: grid, grains, bonds, loads."""
     p, g, m = case.plate, case.grid, case.material
@@ -114,11 +163,18 @@ def build_model(case: Case) -> Model:
         polycrystal = polycrystal_for(case)
         x, y = lattice.coordinates
         grain = polycrystal.grain_of(np.column_stack([x.ravel(), y.ravel()])).reshape(lattice.shape).astype(np.int32)
-        grain_direction = bondlib.snap_angles(polycrystal.theta, bondlib.lattice_directions(lattice))
-        c2 = bondlib.type2_constants(lattice, q11, q22)
-        constants["c2_by_direction"] = c2.tolist()
-        law = bondlib.BondLaw(c1=c1, s0_interior=s0, s0_grain_boundary=s0_gb, c2_by_direction=c2,
-                              grain=grain, grain_direction=grain_direction)
+        if m.crystal == "fitted":  # exact angles, no snapping: grain_direction stays None
+            c_fit = fitted_crystal(case, lattice, polycrystal, constants)
+            law = bondlib.BondLaw(c1=c1, s0_interior=s0, s0_grain_boundary=s0_gb, grain=grain,
+                                  c_by_grain_direction=c_fit)
+        else:
+            grain_direction = bondlib.snap_angles(polycrystal.theta, bondlib.lattice_directions(lattice))
+            c2 = bondlib.type2_constants(lattice, q11, q22)
+            constants["c2_by_direction"] = c2.tolist()
+            constants.update({"crystal": "paper", "q66": q12, "q_given": [q11, q22, q12, q12],
+                              "q_represented": [q11, q22, q12, q12], "q_distance": 0.0})
+            law = bondlib.BondLaw(c1=c1, s0_interior=s0, s0_grain_boundary=s0_gb, c2_by_direction=c2,
+                                  grain=grain, grain_direction=grain_direction)
     loads = build_loads(case, lattice)
     segments = [(tuple(pc.start), tuple(pc.end)) for pc in case.precrack]
     bonds = bondlib.build_bonds(lattice, law, segments, loads.no_fail)

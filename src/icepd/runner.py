@@ -44,6 +44,7 @@ def info(case: Case, model: Model | None = None) -> dict:
         out["steps"] = case.solver.steps
     if model.polycrystal is not None:
         out["grains"] = model.polycrystal.count
+        out.update(model.crystal_summary())
     out["bond_classes"] = bond_classes(model)
     return out
 

@@ -80,15 +80,42 @@ def fem_stiffness(model):
     """``stiffness_at(points) -> (M, 3, 3)`` global plane-stress Q (Pa) of the PD model's material.
 
     Ice: the grain of each point from ``model.polycrystal.grain_of``, its
-    snapped angle ``model.grain_theta_snapped``, and Q with Q66 = Q12 from
+    angle ``model.grain_theta_snapped`` (snapped for the paper law, exact for
+    the fitted law), and the Q the bonds represent, with Q66 = Q12, from
     ``model.constants``.  Isotropic: Q of E with nu = 1/3 (then Q66 = Q12 too).
     """
     k = model.constants
     q = material.reduced_stiffness(k["q11"], k["q22"], k["q12"], k["q12"])
     if model.polycrystal is None:
         return lambda points: np.broadcast_to(q, (len(points), 3, 3))
-    per_grain = np.array([material.rotated_stiffness(q, t) for t in model.grain_theta_snapped])
-    return lambda points: per_grain[model.polycrystal.grain_of(points)]
+    return grain_stiffness(model.polycrystal, q, model.grain_theta_snapped)
+
+
+def grain_stiffness(polycrystal, q: np.ndarray, theta: np.ndarray):
+    """``stiffness_at`` for the crystal-frame Voigt ``q`` (3, 3) rotated per grain to ``theta`` (G,) rad."""
+    per_grain = np.array([material.rotated_stiffness(q, t) for t in theta])
+    return lambda points: per_grain[polycrystal.grain_of(points)]
+
+
+def real_ice_q(case: Case) -> tuple[float, float, float, float]:
+    """The full, unconstrained crystal-frame ``(Q11, Q22, Q12, Q66)`` (Pa) of real ice for ``case``.
+
+    ``material.q11``/``q22`` of the case; Q12 and Q66 as given for the fitted
+    law, else from Gammon et al. (1983) (:func:`icepd.material.gammon_q`).
+    The paper law's own Q12 = Q66 = Q22/3 is a constraint of its bonds, not
+    the material, so it never enters this reference.
+    """
+    m = case.material
+    _, _, g12, g66 = material.gammon_q()
+    fitted = m.crystal == "fitted"
+    return (m.q11, m.q22, m.q12 if fitted and m.q12 is not None else g12,
+            m.q66 if fitted and m.q66 is not None else g66)
+
+
+def real_ice_stiffness(model):
+    """``stiffness_at`` of real ice: :func:`real_ice_q`, rotated to each grain's exact angle."""
+    return grain_stiffness(model.polycrystal, material.reduced_stiffness(*real_ice_q(model.case)),
+                           model.polycrystal.theta)
 
 
 def field_errors(u_pd: np.ndarray, u_fem: np.ndarray) -> dict:
@@ -115,14 +142,16 @@ def lattice_bond_weights(model) -> np.ndarray:
 
     The local (Cauchy-Born) energy density of the PD lattice is
     ``W(F) = sum_k A_k (|F n_k| - 1)^2`` with the model's own bond constants:
-    c1 for every offset plus c2 along the grain's snapped c-axis (Eq 9).
-    An isotropic model has one row.
+    c1 for every offset plus c2 along the grain's snapped c-axis (Eq 9), or
+    the fitted law's constants.  An isotropic model has one row.
     """
     from .bonds import direction_index
 
     lat, st = model.lattice, model.lattice.stencil
     c1 = model.constants["c1"]
-    if model.polycrystal is None:
+    if "c_by_grain_direction" in model.constants:  # fitted law: grain g's constant per direction
+        c = model.constants["c_by_grain_direction"][:, direction_index(lat)]
+    elif model.polycrystal is None:
         c = np.full((1, st.size), c1)
     else:
         c2 = np.asarray(model.constants["c2_by_direction"])
@@ -221,16 +250,61 @@ def solve_cauchy_born(model, traction: float, mesh_size: float, *, linearised: b
     return FemSolution.on_grid(basis, u, lx, ly, nx, ny), it, residual
 
 
+def other_law_case(case: Case) -> Case:
+    """``case`` with the other crystal law (paper <-> fitted), Q12/Q66 left at their defaults."""
+    from .case import case_from_dict
+
+    data = case.to_dict()
+    data["material"]["crystal"] = "paper" if case.material.crystal == "fitted" else "fitted"
+    for key in ("q12", "q66"):
+        data["material"].pop(key, None)
+    return case_from_dict(data, source=case.source)
+
+
+def compare_real_ice(case: Case, model, x: np.ndarray, u_pd: np.ndarray, u_fem: np.ndarray, traction: float,
+                     mesh_size: float, inner: np.ndarray, *, other_law: bool = True, quiet: bool = True) -> dict:
+    """Both crystal laws against one FEM of real ice (:func:`real_ice_stiffness`, exact angles).
+
+    ``x`` (N, 2) real PD nodes (m), ``u_pd`` this case's PD and ``u_fem`` its
+    represented-material FEM displacements there (m), ``inner`` (N,) the
+    away-from-edges mask.  With ``other_law`` the case is also solved with
+    the other crystal law (same grid and grains).  Returns
+    ``{"q": real Q, "seconds", "laws": {law: errors + away_from_edges},
+    "represented_vs_real": errors of the represented-material FEM}``; the
+    last is the material's own gap (for the fitted law: the Cauchy relation;
+    for the paper law: Q12 = Q66 = Q22/3 and snapping).
+    """
+    from .model import build_model
+    from .runner import run
+
+    t0 = time.perf_counter()
+    u_real = _solve_fem(case, real_ice_stiffness(model), traction, mesh_size).sample(x)
+    report = {"q": list(real_ice_q(case)), "fem_seconds": time.perf_counter() - t0, "laws": {},
+              "represented_vs_real": field_errors(u_fem, u_real)}
+    solutions = {case.material.crystal: u_pd}
+    if other_law:
+        other = other_law_case(case)
+        result = run(other, out=None, quiet=quiet, model=build_model(other), figures=False)
+        solutions[other.material.crystal] = result.u[result.real]
+        report["other_law_pd"] = {k: result.summary[k] for k in ("converged", "iterations", "solver_seconds")}
+    for law, u in solutions.items():
+        report["laws"][law] = {**field_errors(u, u_real), "away_from_edges": field_errors(u[inner], u_real[inner])}
+    return report
+
+
 def validate(case: Case, out: str | Path | None, quiet: bool = True, *, fem_mesh_size: float | None = None,
-             refinement: bool = True, figures: bool = True, cauchy_born: bool = False) -> dict:
+             refinement: bool = True, figures: bool = True, cauchy_born: bool = False,
+             real_ice: bool = True) -> dict:
     """Compare the PD solution of ``case`` with FEM; write ``validation.json`` and figures to ``out``.
 
     ``fem_mesh_size``: FEM element size h (m), default the PD grid spacing
     (one element per PD cell).  ``refinement``: also solve at 2h and report
     the change.  ``cauchy_born``: also compare with :func:`solve_cauchy_born`, the
     geometrically nonlinear FEM of the lattice's local continuum (linearised for a
-    linear case), reported as ``cauchy_born_fem``.  Returns the report written to
-    ``validation.json``::
+    linear case), reported as ``cauchy_born_fem``.  ``real_ice`` (ice cases): also
+    solve an FEM of real ice (full Q, exact angles) and compare both crystal laws
+    with it (:func:`compare_real_ice`, reported as ``real_ice``; one more FEM solve
+    and one more PD solve).  Returns the report written to ``validation.json``::
 
         {"u_x": {"rel_l2", "max_abs_error", "max_abs_fem"}, "u_y": {...},
          "nodes": real nodes compared, "kinematics": "linear" | "nonlinear",
@@ -281,6 +355,8 @@ def validate(case: Case, out: str | Path | None, quiet: bool = True, *, fem_mesh
             "note": "||u(2h) - u(h)|| / ||u(h)|| at the PD nodes",
         }
     report["fem"] = fem
+    if real_ice and model.polycrystal is not None:
+        report["real_ice"] = compare_real_ice(case, model, x, u_pd, u_fem, traction, h, inner, quiet=quiet)
     u_cb = None
     if cauchy_born:
         t0 = time.perf_counter()
@@ -296,7 +372,7 @@ def validate(case: Case, out: str | Path | None, quiet: bool = True, *, fem_mesh
         theta = model.polycrystal.theta
         snapped = model.grain_theta_snapped
         diff = np.abs(np.mod(theta - snapped + np.pi / 2, np.pi) - np.pi / 2)
-        report["grains"] = {"count": model.polycrystal.count,
+        report["grains"] = {"count": model.polycrystal.count, **model.crystal_summary(),
                             "theta_deg": np.degrees(theta).tolist(),
                             "theta_snapped_deg": np.degrees(snapped).tolist(),
                             "max_snap_deg": float(np.degrees(diff.max()))}
