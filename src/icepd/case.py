@@ -119,6 +119,11 @@ class SolverSpec:
     snapshot_every: int = _spec(0, kind=int, check=_non_negative, doc="0: no snapshots")
     precision: str = _spec("float64", kind=str, allowed=("float64", "float32"),
                            doc="force kernel precision; float32 is faster for dynamics, not for static solves")
+    checkpoint_every: int = _spec(0, kind=int, check=_non_negative,
+                                  doc="dynamic: write a restart file every N steps (0: not by steps; README "
+                                      "'Long runs: checkpoint and resume')")
+    checkpoint_seconds: float = _spec(0.0, kind=NUM, check=_non_negative,
+                                      doc="dynamic: write a restart file every S seconds of wall time (0: not by time)")
 
 
 @dataclass(frozen=True)
@@ -309,6 +314,9 @@ def _check_consistency(case: Case) -> None:
         for key in ("dt", "steps"):
             if getattr(s, key) is None:
                 raise CaseError(f"solver.{key}: required for solver.kind = 'dynamic'")
+    if s.kind == "static" and (s.checkpoint_every or s.checkpoint_seconds):
+        key = "checkpoint_every" if s.checkpoint_every else "checkpoint_seconds"
+        raise CaseError(f"solver.{key}: checkpoints are written by dynamic runs only (solver.kind = 'dynamic')")
     if s.kind == "static" and s.precision == "float32" and s.tolerance < 1e-5:
         raise CaseError(f"solver.tolerance: {s.tolerance:g} is below what float32 ADR reaches (its residual "
                         "stalls near 3e-6); use solver.tolerance >= 1e-5 or solver.precision = 'float64'")

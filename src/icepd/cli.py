@@ -14,8 +14,8 @@ from pathlib import Path
 EXIT_BAD_INPUT = 2
 
 
-def _case_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("case", help="case file (TOML)")
+def _case_args(p: argparse.ArgumentParser, optional: bool = False) -> None:
+    p.add_argument("case", help="case file (TOML)", **({"nargs": "?"} if optional else {}))
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="override a case value, e.g. --set grid.nx=100 (repeatable)")
 
@@ -26,8 +26,10 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("run", help="run a case and write a run directory")
-    _case_args(p)
+    _case_args(p, optional=True)
     p.add_argument("--out", help="run directory (default runs/CASE_NAME)")
+    p.add_argument("--resume", metavar="RUN_DIR", help="continue a stopped run from its checkpoint (the --out it "
+                   "was given; the case comes from the checkpoint)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--no-figures", action="store_true", help="skip PNG figures")
 
@@ -82,13 +84,32 @@ def cmd_run(args) -> int:
     from .runner import run
     from .solvers.explicit import check_time_step
 
-    case = _load(args)
+    from . import checkpoint
+    from .case import CaseError
+
+    if args.resume:
+        out = Path(args.resume)
+        if args.out and Path(args.out) != out:
+            raise CaseError(f"--out {args.out}: --resume continues the run directory it names ({out}); leave out --out")
+        case = checkpoint.resume_case(out, args.case, args.overrides)
+    elif args.case is None:
+        raise CaseError("case: a case file is required (or --resume RUN_DIR to continue a stopped run)")
+    else:
+        case = _load(args)
+        out = Path(args.out) if args.out else Path("runs") / case.name
+        _refuse_stopped_run(out, getattr(args, "overwrite", False))
     model = build_model(case)
     if case.solver.kind == "dynamic":
         check_time_step(model, case.solver.dt)
-    out = Path(args.out) if args.out else Path("runs") / case.name
     _announce_compile(args.quiet)
-    result = run(case, out, quiet=args.quiet, model=model, figures=not args.no_figures)
+    if args.resume and not args.quiet:
+        step = checkpoint.read_meta(checkpoint.checkpoint_path(out))["step"]
+        print(f"resuming {out} after step {step} of {case.solver.steps}", file=sys.stderr, flush=True)
+    try:
+        result = run(case, out, quiet=args.quiet, model=model, figures=not args.no_figures, resume=bool(args.resume))
+    except checkpoint.Interrupted as stop:
+        print(f"icepd: {stop}\n  resume with: {stop.resume_command()}", file=sys.stderr, flush=True)
+        return checkpoint.EXIT_INTERRUPTED
     s = result.summary
     print(f"{case.name}: {s['kind']} run, {s['nodes']} nodes, {s['bonds']} bonds")
     if s["kind"] == "static":
@@ -106,6 +127,25 @@ def cmd_run(args) -> int:
         pngs = ", ".join(sorted(p.name for p in out.glob("*.png")))
         print(f"  pictures: {out}/ ({pngs})")
     return 0
+
+
+def _refuse_stopped_run(out: Path, overwrite: bool) -> None:
+    """A fresh run into ``out`` whose stopped run has a checkpoint: refused unless ``overwrite``
+    (then the checkpoint is dropped)."""
+    from . import checkpoint
+    from .case import CaseError
+
+    if not checkpoint.has_checkpoint(out):
+        return
+    if overwrite:
+        checkpoint.discard(out)
+        return
+    try:
+        where = f" (checkpoint after step {checkpoint.read_meta(checkpoint.checkpoint_path(out))['step']})"
+    except (OSError, ValueError, KeyError):
+        where = ""
+    raise CaseError(f"--out {out}: a stopped run of this directory can be continued{where}: "
+                    f"icepd run --resume {out}; to start over instead, remove {checkpoint.checkpoint_dir(out)}")
 
 
 def cmd_info(args) -> int:

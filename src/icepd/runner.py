@@ -2,14 +2,16 @@
 
 from __future__ import annotations
 
+import contextlib
 import time
 from pathlib import Path
 from typing import Sequence
 
 import numpy as np
 
+from . import checkpoint
 from .bonds import damage
-from .case import Case
+from .case import Case, CaseError
 from .metrics import FractureObserver, fracture_measures
 from .model import Model, build_model
 from .result import Result, node_arrays
@@ -68,20 +70,34 @@ def energy_balance_error(history: dict) -> float:
 
 
 def run(case: Case, out: str | Path | None = None, *, quiet: bool = True, observers: Sequence = (),
-        model: Model | None = None, figures: bool = True) -> Result:
-    """Run ``case``; write a run directory to ``out`` when given.  Returns a :class:`Result`."""
+        model: Model | None = None, figures: bool = True, resume: bool = False) -> Result:
+    """Run ``case``; write a run directory to ``out`` when given.  Returns a :class:`Result`.
+
+    A dynamic run with ``out`` writes checkpoints beside it (``solver.checkpoint_every``,
+    ``solver.checkpoint_seconds``; :mod:`icepd.checkpoint`), and in the main thread
+    SIGTERM / SIGINT stop it after the current step with a checkpoint, raising
+    :class:`icepd.checkpoint.Interrupted`.  ``resume=True`` continues from the
+    checkpoint of ``out`` (same case); the checkpoint is removed once ``out`` is written.
+    """
     t0 = time.perf_counter()
     model = model or build_model(case)
     s = case.solver
     linear = s.kinematics == "linear"
     summary: dict = {"name": case.name, "kind": s.kind, "nodes": model.nodes, "bonds": model.bonds.count,
                      "kinematics": s.kinematics}
+    ckpt = None
+    if resume and (s.kind != "dynamic" or out is None):
+        raise CaseError("resume: only dynamic runs with a run directory (out) have checkpoints")
     if s.kind == "dynamic":
         check_time_step(model, s.dt)
-        res = solve_dynamic(model, dt=s.dt, steps=s.steps, linear=linear, breaking=case.breaking,
-                            history_every=s.history_every, snapshot_every=s.snapshot_every,
-                            observers=[FractureObserver(model), *observers], quiet=quiet,
-                            precision=s.precision)
+        ckpt = checkpoint.for_run(out, case, resume=resume) if out is not None else None
+        with ckpt.signals() if ckpt is not None else contextlib.nullcontext():
+            res = solve_dynamic(model, dt=s.dt, steps=s.steps, linear=linear, breaking=case.breaking,
+                                history_every=s.history_every, snapshot_every=s.snapshot_every,
+                                observers=[FractureObserver(model), *observers], quiet=quiet,
+                                precision=s.precision, checkpoint=ckpt)
+        if ckpt is not None and ckpt.state is not None:
+            summary["resumed_from_step"] = ckpt.state.step
         v, history, snapshots = res.v, res.history, res.snapshots
         summary.update(steps=s.steps, dt=s.dt, final_time=s.steps * s.dt,
                        energy_balance_error=energy_balance_error(history))
@@ -110,4 +126,6 @@ def run(case: Case, out: str | Path | None = None, *, quiet: bool = True, observ
         from .io import write_run
 
         write_run(Path(out), result, figures=figures)
+        if ckpt is not None:
+            checkpoint.discard(out)
     return result

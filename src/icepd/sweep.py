@@ -20,7 +20,9 @@ A sweep file names a base case and the case keys to vary::
     cols = "material.gbc"
 
 Each run gets its own directory ``OUT/runs/NAME``; a run whose directory
-holds a ``summary.json`` is finished and is not redone.  A failing run is
+holds a ``summary.json`` is finished and is not redone, and a run stopped
+with a checkpoint (``solver.checkpoint_every`` / ``checkpoint_seconds`` in
+``[set]``) continues from it (:mod:`icepd.checkpoint`).  A failing run is
 reported with its error and the others go on.  Runs execute on a local Dask
 cluster by default, or on an existing scheduler (``scheduler=ADDRESS``; then
 the case file and the sweep directory must be visible to the workers under
@@ -128,10 +130,13 @@ def run_one(case_path: str, overrides: list[str], run_dir: str, threads: int | N
 
             numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
         from .case import load_case
+        from .checkpoint import has_checkpoint
         from .runner import run
 
         case = load_case(case_path, overrides)
-        result = run(case, run_dir, quiet=True)
+        # an interrupted run (checkpoint, no summary.json) continues from its checkpoint
+        resume = has_checkpoint(run_dir) and not (Path(run_dir) / "summary.json").is_file()
+        result = run(case, run_dir, quiet=True, resume=resume)
         return {"status": "done", **result.summary}
     except Exception as exc:  # reported in the table; the sweep goes on
         return {"status": "failed", "error": f"{type(exc).__name__}: {exc}"}

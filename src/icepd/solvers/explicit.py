@@ -74,7 +74,7 @@ def check_time_step(model: Model, dt: float) -> float:
 
 def solve_dynamic(model: Model, *, dt: float, steps: int, linear: bool = False, breaking: bool = True,
                   history_every: int = 10, snapshot_every: int = 0, observers: Sequence[Observer] = (),
-                  quiet: bool = False, precision: str = "float64") -> DynamicResult:
+                  quiet: bool = False, precision: str = "float64", checkpoint=None) -> DynamicResult:
     """Integrate ``steps`` steps of size ``dt`` (s) from rest (u = 0).
 
     Driven components move at their prescribed velocity from t = 0, or
@@ -93,6 +93,14 @@ def solve_dynamic(model: Model, *, dt: float, steps: int, linear: bool = False, 
     ``precision="float32"`` evaluates bond forces in single precision (see
     :class:`ForceField`); u, v and the energy bookkeeping stay float64, and
     ``state.force`` seen by observers is then float32.
+
+    ``checkpoint`` (an :class:`icepd.checkpoint.Checkpointer`) writes the
+    state after a step when it is due (steps, wall time, or a stop asked for
+    by a signal, which then raises :class:`icepd.checkpoint.Interrupted`), and
+    with a loaded ``checkpoint.state`` the run continues from it; the result is
+    the same bit for bit as without the interruption.  Observers (and any
+    other participant) with ``checkpoint_state()`` / ``restore_state(d)`` have
+    their state saved and restored with it.
     """
     check_time_step(model, dt)
     loads = model.loads
@@ -136,6 +144,17 @@ def solve_dynamic(model: Model, *, dt: float, steps: int, linear: bool = False, 
     broken_total = broken
     history: dict[str, list] = {}
     snapshots = []
+    first = 1  # the first step this call integrates
+    # what a checkpoint holds besides the scalars: arrays changed in place, participants with state
+    state_arrays = {"u": u, "v": v, "code": model.bonds.code, **({"u_single": u_single} if single else {})}
+    participants = {f"observer_{i}": obs for i, obs in enumerate(observers)}
+    resume = checkpoint.state if checkpoint is not None else None
+    if resume is not None:  # continue after the checkpoint's step: its u, v, codes and accumulators
+        checkpoint.restore({**state_arrays, **({"force_driven": force_driven} if ramped else {})}, participants)
+        first = resume.step + 1
+        work, dissipated, broken_total, power = (resume.scalars[k] for k in ("work", "dissipated", "broken_total",
+                                                                             "power"))
+        history, snapshots = resume.history, resume.snapshots
 
     def record(step: int, elastic: float):
         kinetic = 0.5 * rho * volume * masked_square_sum(v, free_u8, row_scratch)
@@ -148,13 +167,14 @@ def solve_dynamic(model: Model, *, dt: float, steps: int, linear: bool = False, 
             history.setdefault(key, []).append(value)
 
     with numba_threads(field_.threads):  # node passes as the force kernel
-        record(0, elastic)
+        if resume is None:
+            record(0, elastic)
         t0 = time.perf_counter()
         bar = progress_bar(steps, "dynamic", quiet)
-        # opening half kick and drift of step 1
-        drive(0.5 * dt)
-        kick_drift(u, v, field_.force, body, free_u8, has_body, inv_rho, hdt, dt, 1, True, u_single, single)
-        for step in range(1, steps + 1):
+        if resume is None:  # opening half kick and drift of step 1
+            drive(0.5 * dt)
+            kick_drift(u, v, field_.force, body, free_u8, has_body, inv_rho, hdt, dt, 1, True, u_single, single)
+        for step in range(first, steps + 1):
             # u, v now hold u_n and v_{n-1/2}; du = dt v_{n-1/2}
             if has_body:
                 work += volume * sparse_dot(v_flat, body_idx, body_vals) * dt
@@ -186,9 +206,18 @@ def solve_dynamic(model: Model, *, dt: float, steps: int, linear: bool = False, 
             else:
                 drive((step + 0.5) * dt)
                 kick_drift(u, v, field_.force, body, free_u8, has_body, inv_rho, hdt, dt, 2, True, u_single, single)
+            if checkpoint is not None and step < steps and checkpoint.due(step):
+                # u, v hold u_{n+1}, v_{n+1/2}: the state at the top of the next step
+                ramp_state = {"force_driven": force_driven} if ramped else {}
+                if checkpoint.stop_signal is not None:
+                    bar.close()  # the write raises Interrupted: clear the bar for the message
+                checkpoint.write(step, steps, arrays={**state_arrays, **ramp_state},
+                                 scalars={"work": work, "dissipated": dissipated, "broken_total": broken_total,
+                                          "power": power}, history=history, snapshots=snapshots, parts=participants,
+                                 meta={"solver": "dynamic", "dt": dt})
         bar.close()
     wall = time.perf_counter() - t0
     hist = {k: np.asarray(vals) for k, vals in history.items()}
-    rate = field_.bond_updates * steps / wall if wall > 0 else float("nan")
+    rate = field_.bond_updates * (steps - first + 1) / wall if wall > 0 else float("nan")
     return DynamicResult(u=u, v=v, history=hist, steps=steps, dt=dt, wall_seconds=wall,
                          bond_updates_per_second=rate, snapshots=snapshots)
