@@ -145,7 +145,8 @@ def _refuse_stopped_run(out: Path, overwrite: bool) -> None:
     except (OSError, ValueError, KeyError):
         where = ""
     raise CaseError(f"--out {out}: a stopped run of this directory can be continued{where}: "
-                    f"icepd run --resume {out}; to start over instead, remove {checkpoint.checkpoint_dir(out)}")
+                    f"icepd run --resume {out}; to start over instead, give --overwrite (or remove "
+                    f"{checkpoint.checkpoint_dir(out)})")
 
 
 def cmd_info(args) -> int:
