@@ -133,6 +133,20 @@ def test_interrupted_run_resumes_bit_for_bit(tmp_path, variant):
     assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL  # handlers restored after the run
 
 
+def test_participants_are_named_by_class():
+    """Stateless observers do not shift the names under which stateful ones are saved."""
+    a, b = PeakKinetic(), PeakKinetic()
+    named = checkpoint.named_participants([signal_at(1, signal.SIGTERM), a, signal_at(2, signal.SIGTERM), b])
+    assert list(named) == ["PeakKinetic", "PeakKinetic.1"] and named["PeakKinetic.1"] is b
+    a.peak, a.calls = 2.5, 3
+    states = checkpoint.participant_states(named)
+    fresh = checkpoint.named_participants([PeakKinetic(), PeakKinetic()])
+    checkpoint.restore_participants(fresh, states)
+    assert (fresh["PeakKinetic"].peak, fresh["PeakKinetic"].calls) == (2.5, 3)
+    with pytest.raises(ValueError, match="no saved state for 'PeakKinetic.2'"):
+        checkpoint.restore_participants(checkpoint.named_participants([PeakKinetic()] * 3), states)
+
+
 def test_periodic_checkpoints_by_steps_and_seconds(tmp_path):
     case = small_case("solver.checkpoint_every=100")
     ckpt = checkpoint.for_run(tmp_path / "r", case)

@@ -116,6 +116,8 @@ class SolverSpec:
     max_iterations: int = _spec(200000, kind=int, check=lambda v: (v >= 1, "must be >= 1"))
     check_every: int = _spec(20, kind=int, check=lambda v: (v >= 1, "must be >= 1"))
     history_every: int = _spec(10, kind=int, check=lambda v: (v >= 1, "must be >= 1"))
+    initial_velocity: list | None = _spec(None, kind=list, check=_point,
+                                          doc="dynamic: [vx, vy] (m/s) of the whole sheet at t = 0 (free components)")
     snapshot_every: int = _spec(0, kind=int, check=_non_negative, doc="0: no snapshots")
     precision: str = _spec("float64", kind=str, allowed=("float64", "float32"),
                            doc="force kernel precision; float32 is faster for dynamics, not for static solves")
@@ -159,6 +161,51 @@ class OutputSpec:
     vtu: bool = _spec(True, kind=bool)
 
 
+INDENTER_SHAPES = ("circle", "polygon", "flat")
+
+
+@dataclass(frozen=True)
+class IndenterSpec:
+    """A rigid body pressed into the ice (README 'Ice against structures'); positions at t = 0."""
+
+    shape: str = _spec(kind=str, allowed=INDENTER_SHAPES)
+    center: list | None = _spec(None, kind=list, check=_point,
+                                doc="circle: centre [x, y] (m); flat: centre of the leading face (m)")
+    radius: float | None = _spec(None, kind=NUM, check=_positive, doc="circle: radius (m)")
+    vertices: list | None = _spec(None, kind=list, doc="polygon: corners [[x, y], ...] (m), at least 3")
+    width: float | None = _spec(None, kind=NUM, check=_positive, doc="flat: face width across the motion (m)")
+    depth: float | None = _spec(None, kind=NUM, check=_positive, doc="flat: extent along the motion (m); default width")
+    direction: list | None = _spec(None, kind=list, check=_point,
+                                   doc="[dx, dy]: the way the body goes into the ice; default its velocity, "
+                                       "else against solver.initial_velocity")
+    velocity: list = _spec([0.0, 0.0], kind=list, check=_point, doc="[vx, vy] (m/s); [0, 0]: held still")
+    ramp: float | None = _spec(None, kind=NUM, check=_non_negative,
+                               doc="time (s) over which the body speeds up linearly from rest; 0: from t = 0")
+
+
+@dataclass(frozen=True)
+class ContactSpec:
+    """Penalty contact between ice nodes and the indenters (README 'Ice against structures')."""
+
+    stiffness: float | None = _spec(None, kind=NUM, check=_positive,
+                                    doc="penalty k (N/m^4: force density per metre of overlap); default README")
+    distance: float | None = _spec(None, kind=NUM, check=_positive, doc="contact distance (m); default dx/2")
+    mu: float = _spec(0.0, kind=NUM, check=_non_negative, doc="Coulomb friction coefficient")
+
+
+@dataclass(frozen=True)
+class StrengthSpec:
+    """How a quasi-static run turns its peak force into a strength (README 'Strength tests')."""
+
+    measure: str = _spec("none", kind=str, allowed=("none", "tension", "three_point_bending"))
+    ligament: float | None = _spec(None, kind=NUM, check=_positive,
+                                   doc="tension: width (m) of the section carrying the load; default the plate's "
+                                       "width across the load direction")
+    span: float | None = _spec(None, kind=NUM, check=_positive, doc="three_point_bending: support span L (m)")
+    depth: float | None = _spec(None, kind=NUM, check=_positive,
+                                doc="three_point_bending: beam depth h (m); default plate.ly")
+
+
 @dataclass(frozen=True)
 class Case:
     """A validated case.  ``source`` is the file it came from (or None)."""
@@ -173,6 +220,8 @@ class Case:
     no_fail: tuple[RegionSpec, ...] = ()
     grains: GrainsSpec | None = None
     output: OutputSpec = OutputSpec()
+    indenter: tuple[IndenterSpec, ...] = ()
+    contact: ContactSpec | None = None
     description: str = ""
     source: str | None = None
 
@@ -213,8 +262,9 @@ TABLES = {
     "solver": SolverSpec,
     "grains": GrainsSpec,
     "output": OutputSpec,
+    "contact": ContactSpec,
 }
-ARRAYS = {"bc": BCSpec, "precrack": PrecrackSpec, "no_fail": RegionSpec}
+ARRAYS = {"bc": BCSpec, "precrack": PrecrackSpec, "no_fail": RegionSpec, "indenter": IndenterSpec}
 TOP_SCALARS = {"name", "description"}
 
 
@@ -353,6 +403,21 @@ def _check_consistency(case: Case) -> None:
     for i, r in enumerate(case.no_fail):
         if not (r.xmin < r.xmax and r.ymin < r.ymax):
             raise CaseError(f"no_fail.{i}: need xmin < xmax and ymin < ymax")
+    _check_indenters(case)
+
+
+def _check_indenters(case: Case) -> None:
+    """Rigid indenters and contact (the checks that need the lattice are in :mod:`icepd.contact`)."""
+    from .rigid import check_indenter_spec
+
+    if case.solver.initial_velocity is not None and case.solver.kind != "dynamic":
+        raise CaseError("solver.initial_velocity: only for solver.kind = 'dynamic'")
+    if case.contact is not None and not case.indenter:
+        raise CaseError("contact: a [contact] table needs at least one [[indenter]]")
+    if case.indenter and case.solver.kind != "dynamic":
+        raise CaseError("indenter: rigid indenters need solver.kind = 'dynamic'")
+    for i, spec in enumerate(case.indenter):
+        check_indenter_spec(spec, f"indenter.{i}", case.solver.initial_velocity)
 
 
 def _check_fitted_q(m: MaterialSpec) -> None:

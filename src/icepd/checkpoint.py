@@ -237,6 +237,24 @@ def _read(node):
 # --------------------------------------------------------------------------- participants
 
 
+def named_participants(objects) -> dict:
+    """Name the stateful objects among ``objects`` (those with ``checkpoint_state``) for a
+    checkpoint: ``obj.checkpoint_name`` if set, else the class name, with ``.1``, ``.2`` ...
+    for repeats.  Objects without state do not count, so adding a stateless observer does
+    not rename the others."""
+    named: dict = {}
+    for obj in objects:
+        if not hasattr(obj, "checkpoint_state"):
+            continue
+        base = getattr(obj, "checkpoint_name", None) or type(obj).__name__
+        name, i = base, 0
+        while name in named:
+            i += 1
+            name = f"{base}.{i}"
+        named[name] = obj
+    return named
+
+
 def participant_states(parts: dict) -> dict:
     """``{name: obj.checkpoint_state()}`` for the objects of ``parts`` that keep state."""
     return {name: obj.checkpoint_state() for name, obj in parts.items() if hasattr(obj, "checkpoint_state")}
@@ -455,5 +473,5 @@ def for_run(run_dir: str | Path, case, resume: bool = False) -> Checkpointer:
 
 __all__ = ["Checkpoint", "Checkpointer", "Interrupted", "EXIT_INTERRUPTED", "checkpoint_path", "checkpoint_dir",
            "has_checkpoint", "discard", "save", "load", "read_meta", "resume_case", "for_run", "case_difference",
-           "participant_states", "restore_participants"]
+           "named_participants", "participant_states", "restore_participants"]
 

@@ -15,6 +15,7 @@ from . import bonds as bondlib
 from . import material
 from .bc import Loads, build_loads, required_layers
 from .case import Case, CaseError
+from .contact import ContactSetup, build_contact
 from .grains import Polycrystal, load_grains_csv, make_polycrystal, polycrystal_from_arrays
 from .lattice import Lattice, make_lattice
 
@@ -45,6 +46,7 @@ class Model:
     grain: np.ndarray
     grain_direction: np.ndarray | None
     constants: dict
+    contact: ContactSetup | None = None  # rigid indenters and their contact (icepd.contact), None without
 
     @property
     def nodes(self) -> int:
@@ -79,7 +81,10 @@ class Model:
         return out
 
     def stable_time_step(self) -> float:
-        return bondlib.stable_time_step(self.lattice, self.bonds, self.density)
+        bound = bondlib.stable_time_step(self.lattice, self.bonds, self.density)
+        if self.contact is not None:  # the contact penalty adds to every node's stiffness
+            bound = min(bound, self.contact.stable_time_step(self.density))
+        return bound
 
     def memory_bytes(self) -> int:
         """Model and solver state: bond codes plus about ten (2, NY, NX) float64 node arrays."""
@@ -178,5 +183,6 @@ def build_model(case: Case) -> Model:
     loads = build_loads(case, lattice)
     segments = [(tuple(pc.start), tuple(pc.end)) for pc in case.precrack]
     bonds = bondlib.build_bonds(lattice, law, segments, loads.no_fail)
-    return Model(case=case, lattice=lattice, bonds=bonds, loads=loads, density=m.density,
+    contact = build_contact(case, lattice, bondlib.stable_time_step(lattice, bonds, m.density), m.density)
+    return Model(contact=contact, case=case, lattice=lattice, bonds=bonds, loads=loads, density=m.density,
                  polycrystal=polycrystal, grain=grain, grain_direction=grain_direction, constants=constants)

@@ -47,6 +47,10 @@ def info(case: Case, model: Model | None = None) -> dict:
     if model.polycrystal is not None:
         out["grains"] = model.polycrystal.count
         out.update(model.crystal_summary())
+    if model.contact is not None:
+        from .contact import contact_info
+
+        out.update(contact_info(model.contact))
     out["bond_classes"] = bond_classes(model)
     return out
 
@@ -63,9 +67,19 @@ def bond_classes(model: Model) -> list[dict]:
 
 
 def energy_balance_error(history: dict) -> float:
-    """max |KE + U + D - W| / max(W, U): relative error of the energy balance."""
-    balance = history["kinetic_energy"] + history["elastic_energy"] + history["dissipated_energy"] - history["external_work"]
-    scale = max(float(np.max(np.abs(history["external_work"]))), float(np.max(history["elastic_energy"])), 1e-300)
+    """max |E - E_0 - W| / max(W, U, E_0): relative error of the energy balance.
+
+    E = KE + U + D, plus the contact (penalty) energy and the friction loss
+    when the run has indenters; E_0 its value at t = 0 (the kinetic energy of
+    an initial velocity; 0 for a sheet starting at rest).
+    """
+    total = history["kinetic_energy"] + history["elastic_energy"] + history["dissipated_energy"]
+    for key in ("contact_energy", "friction_dissipated"):
+        if key in history:
+            total = total + history[key]
+    balance = total - total[0] - history["external_work"]
+    scale = max(float(np.max(np.abs(history["external_work"]))), float(np.max(history["elastic_energy"])),
+                float(total[0]), 1e-300)
     return float(np.max(np.abs(balance)) / scale)
 
 
@@ -102,6 +116,10 @@ def run(case: Case, out: str | Path | None = None, *, quiet: bool = True, observ
         summary.update(steps=s.steps, dt=s.dt, final_time=s.steps * s.dt,
                        energy_balance_error=energy_balance_error(history))
         summary.update(fracture_measures(model, history))
+        if model.contact is not None:
+            from .contact import contact_measures
+
+            summary.update(contact_measures(model.contact, history, s.dt, s.history_every))
     else:
         res = solve_static(model, linear=linear, tolerance=s.tolerance, max_iterations=s.max_iterations,
                            check_every=s.check_every, quiet=quiet, precision=s.precision)

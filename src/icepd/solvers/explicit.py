@@ -16,6 +16,7 @@ from typing import Callable, Sequence
 import numpy as np
 
 from ..case import CaseError
+from ..contact import ContactForce
 from ..model import Model
 from ..kernels import numba_threads
 from ..kernels.bond_state import damage
@@ -64,6 +65,9 @@ def check_time_step(model: Model, dt: float) -> float:
     bound = model.stable_time_step()
     if not (dt > 0 and math.isfinite(dt)):
         raise StabilityError(f"solver.dt: must be a positive number of seconds, got {dt!r}")
+    contact_error = model.contact.time_step_error(dt, model.density) if model.contact is not None else None
+    if contact_error:  # the contact penalty made dt unstable, or a body moves too far per step
+        raise StabilityError(contact_error)
     if dt > bound:
         raise StabilityError(
             f"solver.dt: {dt:.4g} s exceeds the Silling-Askari stability bound {bound:.4g} s "
@@ -127,6 +131,12 @@ def solve_dynamic(model: Model, *, dt: float, steps: int, linear: bool = False, 
     force_flat = field_.force.reshape(-1)
     v_flat = v.reshape(-1)
     v_flat[driven_idx] = loads.velocity_at(0.0, driven_idx)
+    if model.case.solver.initial_velocity is not None:  # the whole sheet moves at t = 0 (free components)
+        for c in range(2):
+            v[c][free[c]] = model.case.solver.initial_velocity[c]
+    contact = ContactForce(model.contact, model.lattice.shape) if model.contact is not None else None
+    if contact is not None:  # rigid indenters: a second force contribution, and an observer of its history
+        observers = (*observers, contact)
 
     def is_history(step: int) -> bool:
         return step % history_every == 0 or step == steps
@@ -137,6 +147,8 @@ def solve_dynamic(model: Model, *, dt: float, steps: int, linear: bool = False, 
             v_flat[driven_idx] = loads.velocity_at(t_mid, driven_idx)
 
     elastic, broken_energy, broken = field_.evaluate(u, energy=True)
+    if contact is not None:
+        contact.apply(u, v, 0.0, field_.force)
     power = sparse_dot(force_flat, driven_idx, driven_du)  # f . du of the driven components, this force
     force_driven = force_flat[driven_idx].astype(np.float64) if ramped else None  # f_{n-1} at the driven components
     work = 0.0
@@ -185,6 +197,8 @@ def solve_dynamic(model: Model, *, dt: float, steps: int, linear: bool = False, 
                 power_old = power
             want = is_history(step)
             elastic, broken_energy, broken = field_.evaluate(u, energy=want, u_is_current=True)
+            if contact is not None:  # contact forces after the bond forces; the indenters' work is external work
+                work += contact.apply(u, v, step * dt, field_.force)
             power = sparse_dot(force_flat, driven_idx, driven_du)
             work -= 0.5 * volume * (power_old + power)
             if ramped:

@@ -1,0 +1,168 @@
+"""Penalty contact of grid nodes with one rigid body (a circle or a simple polygon).
+
+A node at current position p = x + u, at signed distance d from the body
+(> 0 outside) with outward normal n, closer than the contact distance d_c,
+gets the force density (N/m^3)
+
+    f = k (d_c - d) n  -  mu k (d_c - d) w / max(|w|, v_slip)
+
+with k the penalty (N/m^4) and w the tangential part of its velocity relative
+to the body (regularised Coulomb friction; mu = 0: frictionless).  The
+contact potential density is k (d_c - d)^2 / 2.  Arrays are (NY, NX); node
+coordinates are ``x_first + ix dx``, ``y_first + iy dx`` plus u.  Nodes
+outside the body's bounding box widened by d_c (``box``) are skipped after
+two compares; ``active`` (uint8) marks the nodes that take part.  Rows are
+summed in row order, so the totals are the same for any number of threads.
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import njit, prange
+
+#: columns of the per-row work array ``rows`` (NY, ROW_FIELDS): sums of fx, fy, count,
+#: energy, friction power; min and max of p . t; min signed distance
+ROW_FIELDS = 8
+
+
+@njit(inline="always", boundscheck=False)
+def circle_distance(px, py, cx, cy, r):
+    """Signed distance (m) of (px, py) to the circle and the outward normal."""
+    ex = px - cx
+    ey = py - cy
+    rr = math.sqrt(ex * ex + ey * ey)
+    if rr > 0.0:
+        return rr - r, ex / rr, ey / rr
+    return -r, 1.0, 0.0
+
+
+@njit(inline="always", boundscheck=False)
+def polygon_distance(px, py, verts, normals):
+    """Signed distance (m) of (px, py) to the polygon ``verts`` (M, 2) (counter-clockwise,
+    edge ``e`` from vertex e to e + 1, outward unit normals ``normals`` (M, 2)) and the
+    outward normal: from the closest surface point, or the edge's normal on the surface."""
+    m = verts.shape[0]
+    best = math.inf
+    qx = 0.0
+    qy = 0.0
+    edge = 0
+    inside = False
+    for e in range(m):
+        ax = verts[e, 0]
+        ay = verts[e, 1]
+        f = e + 1 if e + 1 < m else 0
+        bx = verts[f, 0]
+        by = verts[f, 1]
+        ex = bx - ax
+        ey = by - ay
+        t = ((px - ax) * ex + (py - ay) * ey) / (ex * ex + ey * ey)
+        t = min(1.0, max(0.0, t))
+        cx = ax + t * ex
+        cy = ay + t * ey
+        d2 = (px - cx) * (px - cx) + (py - cy) * (py - cy)
+        if d2 < best:
+            best = d2
+            qx = cx
+            qy = cy
+            edge = e
+        if (ay > py) != (by > py):
+            if px < ax + (py - ay) * ex / ey:
+                inside = not inside
+    d = math.sqrt(best)
+    if d > 0.0:
+        s = -1.0 if inside else 1.0
+        return s * d, s * (px - qx) / d, s * (py - qy) / d
+    return 0.0, normals[edge, 0], normals[edge, 1]
+
+
+@njit(parallel=True, cache=True, boundscheck=False)
+def contact_forces(ux, uy, vx, vy, active, x_first, y_first, dx, kind, circle, verts, normals, box, distance,
+                   stiffness, mu, body_vx, body_vy, v_slip, tx, ty, fx, fy, rows):
+    """Add the contact force densities of one body to ``fx, fy`` (NY, NX); return totals.
+
+    ``kind`` 0: circle ``circle = (cx, cy, r)``; 1: polygon ``verts``,
+    ``normals`` (M, 2), both at the body's current position.  ``box`` =
+    (xmin, xmax, ymin, ymax) of the body widened by ``distance``.
+    ``(body_vx, body_vy)`` is the body's velocity (friction), ``(tx, ty)`` the
+    unit vector along which the contact width is measured.
+
+    Returns (sum fx, sum fy (N/m^3, times the node volume: N), nodes in
+    contact, sum of k g^2 / 2 (times volume: J), friction power density sum
+    (times volume: W), min and max of p . t over the nodes in contact (m; inf
+    and -inf without contact), the smallest signed distance of a node in
+    the box (m; inf when none)).
+    """
+    ny, nx = ux.shape
+    for iy in prange(ny):
+        y_ref = y_first + iy * dx
+        sfx = 0.0
+        sfy = 0.0
+        count = 0.0
+        energy = 0.0
+        friction = 0.0
+        tmin = math.inf
+        tmax = -math.inf
+        dmin = math.inf
+        for ix in range(nx):
+            px = x_first + ix * dx + ux[iy, ix]
+            py = y_ref + uy[iy, ix]
+            if px < box[0] or px > box[1] or py < box[2] or py > box[3] or active[iy, ix] == 0:
+                continue
+            if kind == 0:
+                d, nxn, nyn = circle_distance(px, py, circle[0], circle[1], circle[2])
+            else:
+                d, nxn, nyn = polygon_distance(px, py, verts, normals)
+            dmin = min(dmin, d)
+            g = distance - d
+            if g <= 0.0:
+                continue
+            fn = stiffness * g
+            gx = fn * nxn
+            gy = fn * nyn
+            if mu > 0.0:
+                rvx = vx[iy, ix] - body_vx
+                rvy = vy[iy, ix] - body_vy
+                vn = rvx * nxn + rvy * nyn
+                wx = rvx - vn * nxn
+                wy = rvy - vn * nyn
+                w = math.sqrt(wx * wx + wy * wy)
+                scale = mu * fn / max(w, v_slip)
+                gx -= scale * wx
+                gy -= scale * wy
+                friction += scale * (wx * wx + wy * wy)
+            fx[iy, ix] += gx
+            fy[iy, ix] += gy
+            sfx += gx
+            sfy += gy
+            count += 1.0
+            energy += 0.5 * stiffness * g * g
+            s = px * tx + py * ty
+            tmin = min(tmin, s)
+            tmax = max(tmax, s)
+        rows[iy, 0] = sfx
+        rows[iy, 1] = sfy
+        rows[iy, 2] = count
+        rows[iy, 3] = energy
+        rows[iy, 4] = friction
+        rows[iy, 5] = tmin
+        rows[iy, 6] = tmax
+        rows[iy, 7] = dmin
+    sfx = 0.0
+    sfy = 0.0
+    count = 0.0
+    energy = 0.0
+    friction = 0.0
+    tmin = math.inf
+    tmax = -math.inf
+    dmin = math.inf
+    for iy in range(ny):
+        sfx += rows[iy, 0]
+        sfy += rows[iy, 1]
+        count += rows[iy, 2]
+        energy += rows[iy, 3]
+        friction += rows[iy, 4]
+        tmin = min(tmin, rows[iy, 5])
+        tmax = max(tmax, rows[iy, 6])
+        dmin = min(dmin, rows[iy, 7])
+    return sfx, sfy, count, energy, friction, tmin, tmax, dmin

@@ -1,0 +1,275 @@
+"""Rigid indenters and contact: momentum, energy, no pass-through, stiffness against FEM, bad input."""
+
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+import pytest
+
+from conftest import make_case
+from icepd.case import CaseError, case_from_dict
+from icepd.cli import main
+from icepd.contact import dominant_frequency
+from icepd.kernels.contact import ROW_FIELDS, contact_forces
+from icepd.model import build_model
+from icepd.rigid import CIRCLE, indenters_of
+from icepd.runner import energy_balance_error, run
+
+E = 9.584e9
+RHO = 917.0
+
+# An elastic plate flying at 2 m/s into a still wall (a flat face at x = 0).
+IMPACT = {
+    "plate": {"lx": 0.04, "ly": 0.02, "thickness": 0.01},
+    "grid": {"nx": 40, "ny": 20},
+    "material": {"model": "isotropic"},
+    "solver": {"kind": "dynamic", "dt": 1.0e-7, "steps": 800, "breaking": False, "history_every": 5,
+               "initial_velocity": [-2.0, 0.0]},
+    "indenter": [{"shape": "flat", "center": [0.0, 0.01], "width": 0.03, "depth": 0.01, "direction": [1.0, 0.0]}],
+}
+
+# A small ice sheet at 1 m/s against a circular pier, breaking on (a crushing run).
+CRUSH = {
+    "plate": {"lx": 0.12, "ly": 0.08, "thickness": 0.03},
+    "grid": {"nx": 60, "ny": 40},
+    "material": {"model": "ice"},
+    "grains": {"mean_size": 0.015, "seed": 3},
+    "solver": {"kind": "dynamic", "dt": 3.0e-7, "steps": 3000, "history_every": 10, "initial_velocity": [1.0, 0.0]},
+    "bc": [{"type": "velocity", "edge": "left", "component": "x", "value": 1.0}],
+    "indenter": [{"shape": "circle", "center": [0.135, 0.04], "radius": 0.015}],
+}
+
+
+@pytest.fixture(scope="module")
+def impact():
+    case = case_from_dict(copy.deepcopy(IMPACT))
+    return case, run(case)
+
+
+@pytest.fixture(scope="module")
+def crush():
+    case = case_from_dict(copy.deepcopy(CRUSH))
+    return case, run(case)
+
+
+def test_impulse_equals_momentum_change(impact):
+    case, res = impact
+    real = res.region == 0
+    mass = RHO * res.model.lattice.volume
+    p0 = mass * case.solver.initial_velocity[0] * np.count_nonzero(real)
+    p1 = mass * res.v[real, 0].sum()
+    impulse = res.history["indenter_0_impulse_x"][-1]
+    assert res.summary["peak_force"] > 0
+    assert p1 > 0.5 * abs(p0)  # it bounced: the momentum changed sign
+    assert abs(impulse - (p1 - p0)) <= 0.01 * abs(p1 - p0)
+    # the force the wall feels is minus the impulse it gives
+    force = res.history["indenter_0_force_x"]
+    assert np.all(force <= 1e-9)
+
+
+def test_frictionless_elastic_impact_conserves_energy(impact):
+    case, res = impact
+    h = res.history
+    assert np.max(h["contact_energy"]) > 0
+    assert np.all(h["external_work"] == 0)  # a still wall does no work
+    total = h["kinetic_energy"] + h["elastic_energy"] + h["contact_energy"]
+    assert np.max(np.abs(total - total[0])) <= 0.01 * total[0]
+    assert energy_balance_error(h) <= 0.01
+
+
+def test_no_node_inside_the_body_over_a_fracture_run(crush):
+    case, res = crush
+    contact = res.model.contact
+    assert res.summary["broken_bonds"] > 100  # the ice did crush
+    assert res.summary["first_contact_time"] is not None
+    # the smallest signed node distance seen at any step (m); > -d_c / 2
+    assert res.history["indenter_0_min_distance"][-1] > -0.5 * contact.distance
+    assert res.summary["max_penetration"] <= 0.5 * contact.distance
+    # and at the end, from the final positions, independently of the kernel
+    ind = contact.indenters[0]
+    real = res.region == 0
+    pos = res.x[real] + res.u[real]
+    d, _, _ = ind.signed_distance(pos[:, 0], pos[:, 1], case.solver.steps * case.solver.dt)
+    assert d.min() > -0.5 * contact.distance
+
+
+def test_crushing_energy_balance(crush):
+    case, res = crush
+    h = res.history
+    assert h["external_work"][-1] > 0
+    assert h["dissipated_energy"][-1] > 0
+    assert res.summary["energy_balance_error"] <= 0.02
+    assert res.summary["peak_force"] > res.summary["mean_force"] > 0
+    assert res.summary["global_pressure"] == pytest.approx(res.summary["peak_force"] / (0.03 * 0.03))
+
+
+def test_kernel_matches_numpy_signed_distance():
+    case = case_from_dict(copy.deepcopy({**CRUSH, "indenter": [
+        {"shape": "polygon", "vertices": [[0.125, 0.02], [0.15, 0.04], [0.125, 0.06], [0.121, 0.04]]},
+        {"shape": "circle", "center": [0.06, 0.112], "radius": 0.031}]}))
+    model = build_model(case)
+    lat, contact = model.lattice, model.contact
+    x, y = lat.coordinates
+    rng = np.random.default_rng(1)
+    u = np.ascontiguousarray(rng.normal(0.0, 4e-3, (2,) + lat.shape))  # scatter nodes into and around the bodies
+    for ind in contact.indenters:
+        f = np.zeros((2,) + lat.shape)
+        rows = np.zeros((lat.shape[0], ROW_FIELDS))
+        circle = np.array([ind.center[0], ind.center[1], ind.radius])
+        verts = ind.vertices if ind.kind != CIRCLE else np.zeros((1, 2))
+        normals = ind.edge_normals() if ind.kind != CIRCLE else np.zeros((1, 2))
+        k, dc = 1.0e12, 0.004
+        b = ind.bounds()
+        box = np.array([b[0] - dc, b[1] + dc, b[2] - dc, b[3] + dc])
+        out = contact_forces(u[0], u[1], u[0], u[1], contact.active, contact.x_first, contact.y_first, lat.dx,
+                             ind.kind, circle, np.ascontiguousarray(verts), np.ascontiguousarray(normals), box, dc, k,
+                             0.0, 0.0, 0.0, 1e-6, 0.0, 1.0, f[0], f[1], rows)
+        d, nx, ny = ind.signed_distance(x + u[0], y + u[1])
+        g = np.where((dc - d > 0) & lat.real, dc - d, 0.0)
+        assert np.count_nonzero(g) > 10 and np.count_nonzero(d < 0) > 3
+        np.testing.assert_allclose(f[0], k * g * nx, atol=1e-6 * k * dc)
+        np.testing.assert_allclose(f[1], k * g * ny, atol=1e-6 * k * dc)
+        assert out[2] == np.count_nonzero(g)
+        assert out[3] == pytest.approx(0.5 * k * np.sum(g * g))
+
+
+def _fem_plate_stiffness(lx: float, ly: float, thickness: float, n: int = 40) -> float:
+    """Force per metre of top-edge displacement (N/m): plane stress E, nu = 1/3, bottom
+    clamped, the top edge moved by u_y = -1 with u_x free (frictionless flat punch)."""
+    from skfem import Basis, ElementQuad2, ElementVector, MeshQuad, asm, condense, solve
+    from skfem.models.elasticity import lame_parameters, linear_elasticity
+
+    mesh = MeshQuad.init_tensor(np.linspace(0.0, lx, n + 1), np.linspace(0.0, ly, n + 1))
+    basis = Basis(mesh, ElementVector(ElementQuad2()))
+    lam, mu = lame_parameters(E, 1.0 / 3.0)
+    lam_plane_stress = 2.0 * lam * mu / (lam + 2.0 * mu)
+    K = asm(linear_elasticity(lam_plane_stress, mu), basis)
+    bottom = basis.get_dofs(lambda p: p[1] < 1e-12).all()
+    top = basis.get_dofs(lambda p: p[1] > ly - 1e-12).all("u^2")
+    x = np.zeros(K.shape[0])
+    x[top] = -1.0
+    fixed = np.concatenate([bottom, top])
+    x = solve(*condense(K, np.zeros(K.shape[0]), x=x, D=fixed))
+    return float(-(K @ x)[top].sum()) * thickness  # reaction on the top edge, N per m of push
+
+
+def test_slow_flat_punch_force_linear_and_matches_fem():
+    lx = ly = 0.02
+    steps, dt = 6000, 1.0e-7
+    ramp = steps * dt
+    case = make_case({
+        "plate": {"lx": lx, "ly": ly, "thickness": 0.01},
+        "grid": {"nx": 40, "ny": 40},
+        "material": {"model": "isotropic", "E": E},
+        "solver": {"kind": "dynamic", "kinematics": "linear", "dt": dt, "steps": steps, "breaking": False,
+                   "history_every": 20},
+        "bc": [{"type": "fixed", "edge": "bottom"}],
+        # wider than the plate: the whole top edge is pushed down, sliding freely
+        "indenter": [{"shape": "flat", "center": [0.01, ly], "width": 0.06, "depth": 0.01,
+                      "velocity": [0.0, -0.067], "ramp": ramp}],
+    })
+    res = run(case)
+    h = res.history
+    ind = res.model.contact.indenters[0]
+    s = np.array([-ind.displacement(t)[1] for t in h["time"]])  # how far the face went down (m)
+    load = h["indenter_0_load"]
+    nodes = np.maximum(h["indenter_0_contact_nodes"], 1)
+    overlap = load / (res.model.contact.stiffness * res.model.lattice.volume * nodes)  # the penalty's share
+    indentation = s - overlap  # how far the ice surface went down
+    late = h["time"] >= 0.5 * ramp
+    slope, offset = np.polyfit(indentation[late], load[late], 1)
+    fit = slope * indentation[late] + offset
+    assert np.max(np.abs(load[late] - fit)) <= 0.02 * load[late].max()  # linear
+    fem = _fem_plate_stiffness(lx, ly, 0.01)
+    assert slope == pytest.approx(fem, rel=0.05), (slope, fem)
+
+
+def test_dominant_frequency_of_a_sine():
+    t = np.arange(400) * 1e-5
+    assert dominant_frequency(1.0 + np.sin(2 * np.pi * 1000.0 * t), 1e-5) == pytest.approx(1000.0, rel=0.01)
+    assert dominant_frequency(np.ones(5), 1.0) is None
+
+
+def test_indenter_motion_ramp_integrates_velocity():
+    case = case_from_dict({**copy.deepcopy(IMPACT), "indenter": [
+        {"shape": "circle", "center": [0.06, 0.01], "radius": 0.01, "velocity": [-2.0, 1.0], "ramp": 1e-5}]})
+    ind = indenters_of(case)[0]
+    ts = np.linspace(0.0, 3e-5, 3001)
+    vel = np.array([ind.velocity_at(t) for t in ts])
+    integral = np.concatenate([[0.0], np.cumsum(0.5 * (vel[1:, 0] + vel[:-1, 0]) * np.diff(ts))])
+    disp = np.array([ind.displacement(t)[0] for t in ts])
+    np.testing.assert_allclose(disp, integral, atol=1e-12)
+    assert ind.width == pytest.approx(0.02)
+
+
+# --------------------------------------------------------------------------- bad input
+
+
+@pytest.mark.parametrize("changes, key", [
+    ({"indenter": [{"shape": "circle", "center": [0.05, 0.01], "radius": 0.0}]}, "indenter.0.radius: must be > 0"),
+    ({"indenter": [{"shape": "circle", "center": [0.05, 0.01], "radius": -1.0}]}, "indenter.0.radius: must be > 0"),
+    ({"indenter": [{"shape": "polygon", "vertices": [[0.0, 0.0], [-0.01, 0.01]]}]},
+     "indenter.0.vertices: a polygon needs at least 3"),
+    ({"indenter": [{"shape": "polygon", "vertices": [[0, 0], [-1, 1], [0, 1], [-2, 0]]}]}, "indenter.0.vertices: edges"),
+    ({"indenter": [{"shape": "circle", "center": [0.05, 0.01]}]}, "indenter.0.radius: required"),
+    ({"indenter": [{"shape": "circle", "center": [0.05, 0.01], "radius": 0.01, "width": 0.1}]}, "indenter.0.width"),
+    ({"indenter": [{"shape": "flat", "center": [0.05, 0.01], "width": 0.01}], "initial_velocity": None},
+     "indenter.0.direction"),
+    ({"contact": {"mu": -0.1}}, "contact.mu: must be >= 0"),
+])
+def test_bad_indenter_specs(changes, key):
+    data = copy.deepcopy(IMPACT)
+    for k, v in changes.items():
+        if k == "initial_velocity":
+            data["solver"].pop(k)
+        else:
+            data[k] = v
+    with pytest.raises(CaseError, match=key):
+        case_from_dict(data)
+
+
+def test_indenter_overlapping_the_ice_at_t0_is_refused():
+    data = copy.deepcopy(IMPACT)
+    data["indenter"][0]["center"] = [0.001, 0.01]  # its face 1 mm inside the plate
+    with pytest.raises(CaseError, match=r"indenter\.0: overlaps the ice at t = 0"):
+        build_model(case_from_dict(data))
+
+
+def test_unstable_contact_stiffness_is_refused():
+    case = case_from_dict({**copy.deepcopy(IMPACT), "contact": {"stiffness": 1.0e18}})
+    from icepd.solvers.explicit import check_time_step
+
+    with pytest.raises(CaseError, match=r"contact\.stiffness: .* makes solver\.dt = 1e-07 s unstable"):
+        check_time_step(build_model(case), case.solver.dt)
+
+
+def test_too_soft_contact_stiffness_is_refused():
+    case = case_from_dict({**copy.deepcopy(IMPACT), "contact": {"stiffness": 1.0e3}})
+    with pytest.raises(CaseError, match=r"contact\.stiffness: .* too soft"):
+        build_model(case)
+
+
+def test_cli_bad_indenter_exits_2(tmp_path, capsys):
+    path = tmp_path / "bad.toml"
+    path.write_text("""
+[plate]
+lx = 0.04
+ly = 0.02
+[grid]
+nx = 20
+ny = 10
+[solver]
+kind = "dynamic"
+dt = 1e-7
+steps = 10
+initial_velocity = [-1.0, 0.0]
+[[indenter]]
+shape = "circle"
+center = [0.0, 0.01]
+radius = 0.005
+""")
+    out = tmp_path / "run"
+    assert main(["run", str(path), "--out", str(out), "--quiet"]) == 2
+    assert "indenter.0: overlaps the ice at t = 0" in capsys.readouterr().err
+    assert not out.exists()
