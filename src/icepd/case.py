@@ -128,15 +128,26 @@ class SolverSpec:
                                       doc="dynamic: write a restart file every S seconds of wall time (0: not by time)")
 
 
+BC_TYPES = ("fixed", "velocity", "traction", "pin", "displacement", "force")
+#: the unit of ``value`` per condition type
+BC_UNITS = {"velocity": "m/s", "traction": "Pa", "displacement": "m", "force": "N"}
+
+
 @dataclass(frozen=True)
 class BCSpec:
-    type: str = _spec(kind=str, allowed=("fixed", "velocity", "traction", "pin"))
+    type: str = _spec(kind=str, allowed=BC_TYPES)
     edge: str | None = _spec(None, kind=str, allowed=EDGES)
+    region: dict | None = _spec(None, kind=dict, doc="instead of edge: {box = [xmin, xmax, ymin, ymax]} or "
+                                "{disc = [x, y, r]} (m), the real nodes inside (closed set)")
     components: list = _spec(["x", "y"], kind=list, doc="fixed/pin: components held")
-    component: str | None = _spec(None, kind=str, allowed=COMPONENTS, doc="velocity/traction: component")
-    value: float | None = _spec(None, kind=NUM, doc="velocity (m/s) or traction (Pa), global axis sign")
+    component: str | None = _spec(None, kind=str, allowed=COMPONENTS,
+                                  doc="velocity/traction/displacement/force: component")
+    value: float | None = _spec(None, kind=NUM, doc="velocity (m/s), traction (Pa), displacement (m, final) or "
+                                "total force (N), global axis sign")
     at: list | None = _spec(None, kind=list, check=_point, doc="pin: point [x, y] (m); the nearest node is pinned")
-    no_fail: bool | None = _spec(None, kind=bool, doc="velocity layers are no-fail zones unless false")
+    no_fail: bool | None = _spec(None, kind=bool, doc="bonds touching the condition's nodes never break; default "
+                                 "true for velocity and displacement, false otherwise")
+    name: str | None = _spec(None, kind=str, doc="label in histories and reports (default 'bc.I')")
     ramp: float | None = _spec(None, kind=NUM, doc="velocity: time (s) over which the layer speeds up linearly "
                                "from rest to value; 0 or absent: moves at value from t = 0 (the paper)")
 
@@ -145,6 +156,24 @@ class BCSpec:
 class PrecrackSpec:
     start: list = _spec(kind=list, check=_point)
     end: list = _spec(kind=list, check=_point)
+
+
+CUTOUT_KEYS = {"circle": ("center", "radius"), "polygon": ("vertices",),
+               "rectangle": ("xmin", "xmax", "ymin", "ymax")}
+
+
+@dataclass(frozen=True)
+class CutoutSpec:
+    """A shape removed from the plate (nodes strictly inside do not exist, no bond crosses it)."""
+
+    shape: str = _spec(kind=str, allowed=tuple(CUTOUT_KEYS))
+    center: list | None = _spec(None, kind=list, check=_point, doc="circle: centre [x, y] (m)")
+    radius: float | None = _spec(None, kind=NUM, check=_positive, doc="circle: radius (m)")
+    vertices: list | None = _spec(None, kind=list, doc="polygon: [[x, y], ...] (m), at least 3, not self-intersecting")
+    xmin: float | None = _spec(None, kind=NUM, doc="rectangle: bounds (m)")
+    xmax: float | None = _spec(None, kind=NUM)
+    ymin: float | None = _spec(None, kind=NUM)
+    ymax: float | None = _spec(None, kind=NUM)
 
 
 @dataclass(frozen=True)
@@ -218,6 +247,7 @@ class Case:
     bc: tuple[BCSpec, ...] = ()
     precrack: tuple[PrecrackSpec, ...] = ()
     no_fail: tuple[RegionSpec, ...] = ()
+    cutout: tuple[CutoutSpec, ...] = ()
     grains: GrainsSpec | None = None
     output: OutputSpec = OutputSpec()
     indenter: tuple[IndenterSpec, ...] = ()
@@ -264,7 +294,7 @@ TABLES = {
     "output": OutputSpec,
     "contact": ContactSpec,
 }
-ARRAYS = {"bc": BCSpec, "precrack": PrecrackSpec, "no_fail": RegionSpec, "indenter": IndenterSpec}
+ARRAYS = {"bc": BCSpec, "precrack": PrecrackSpec, "no_fail": RegionSpec, "cutout": CutoutSpec, "indenter": IndenterSpec}
 TOP_SCALARS = {"name", "description"}
 
 
@@ -273,7 +303,7 @@ TOP_SCALARS = {"name", "description"}
 
 def _type_name(kind) -> str:
     kinds = kind if isinstance(kind, tuple) else (kind,)
-    names = {int: "integer", float: "number", str: "string", bool: "true/false", list: "array"}
+    names = {int: "integer", float: "number", str: "string", bool: "true/false", list: "array", dict: "table"}
     return " or ".join(dict.fromkeys(names.get(k, k.__name__) for k in kinds))
 
 
@@ -370,8 +400,8 @@ def _check_consistency(case: Case) -> None:
     if s.kind == "static" and s.precision == "float32" and s.tolerance < 1e-5:
         raise CaseError(f"solver.tolerance: {s.tolerance:g} is below what float32 ADR reaches (its residual "
                         "stalls near 3e-6); use solver.tolerance >= 1e-5 or solver.precision = 'float64'")
-    if s.kind == "static" and not any(bc.type == "traction" for bc in case.bc):
-        raise CaseError("bc: solver.kind = 'static' needs a load: add a [[bc]] with type = 'traction'")
+    if s.kind == "static" and not any(bc.type in ("traction", "force") for bc in case.bc):
+        raise CaseError("bc: solver.kind = 'static' needs a load: add a [[bc]] with type = 'traction' or 'force'")
     if m.model == "ice":
         if case.grains is None:
             raise CaseError("grains: material.model = 'ice' needs a [grains] table")
@@ -393,10 +423,15 @@ def _check_consistency(case: Case) -> None:
     elif case.grains is not None:
         raise CaseError("grains: a [grains] table needs material.model = 'ice'")
     for i, bc in enumerate(case.bc):
-        _check_bc(bc, f"bc.{i}")
-    edges = [(bc.edge, c) for bc in case.bc if bc.type in ("fixed", "velocity") for c in (bc.components if bc.type == "fixed" else [bc.component])]
+        _check_bc(bc, f"bc.{i}", s.kind)
+    _check_bc_names(case.bc)
+    edges = [(bc.edge, c) for bc in case.bc if bc.edge is not None and bc.type in ("fixed", "velocity", "displacement")
+             for c in (bc.components if bc.type == "fixed" else [bc.component])]
     if len(edges) != len(set(edges)):
         raise CaseError("bc: two boundary conditions prescribe the same component on the same edge")
+    for i, c in enumerate(case.cutout):
+        _check_cutout(c, f"cutout.{i}")
+    _check_node_sets(case)
     for i, pc in enumerate(case.precrack):
         if pc.start == pc.end:
             raise CaseError(f"precrack.{i}.end: a pre-crack needs two distinct points")
@@ -435,16 +470,34 @@ def _check_fitted_q(m: MaterialSpec) -> None:
                         "must be positive definite: Q11 Q22 > ((Q12 + 2 Q66)/3)^2")
 
 
-def _check_bc(bc: BCSpec, where: str) -> None:
-    needs_edge = bc.type in ("fixed", "velocity", "traction")
-    if needs_edge and bc.edge is None:
-        raise CaseError(f"{where}.edge: required for type = '{bc.type}'; one of {', '.join(EDGES)}")
-    if bc.type in ("velocity", "traction"):
+def _check_bc(bc: BCSpec, where: str, solver_kind: str) -> None:
+    if bc.type == "pin":
+        for key in ("edge", "region"):
+            if getattr(bc, key) is not None:
+                raise CaseError(f"{where}.{key}: not for type = 'pin' (it pins the node nearest to 'at')")
+    elif bc.type == "traction":
+        if bc.region is not None:
+            raise CaseError(f"{where}.region: type = 'traction' acts on an edge; for a region use type = 'force' "
+                            "(a total force in N)")
+        if bc.edge is None:
+            raise CaseError(f"{where}.edge: required for type = 'traction'; one of {', '.join(EDGES)}")
+    elif (bc.edge is None) == (bc.region is None):
+        raise CaseError(f"{where}: give exactly one of {where}.edge ({', '.join(EDGES)}) or {where}.region "
+                        f"({{box = [xmin, xmax, ymin, ymax]}} or {{disc = [x, y, r]}}) for type = '{bc.type}'")
+    if bc.region is not None:
+        _check_region(bc.region, f"{where}.region")
+    if bc.type in BC_UNITS:
         if bc.component is None:
             raise CaseError(f"{where}.component: required for type = '{bc.type}'; 'x' or 'y'")
         if bc.value is None:
-            unit = "m/s" if bc.type == "velocity" else "Pa"
-            raise CaseError(f"{where}.value: required for type = '{bc.type}' ({unit})")
+            raise CaseError(f"{where}.value: required for type = '{bc.type}' ({BC_UNITS[bc.type]})")
+    if bc.type == "displacement" and solver_kind == "dynamic":
+        raise CaseError(f"{where}.type: 'displacement' is not supported by solver.kind = 'dynamic'; "
+                        "use type = 'velocity' (with a ramp) to move nodes in a dynamic run")
+    if bc.no_fail is not None and bc.type == "pin":
+        raise CaseError(f"{where}.no_fail: not for type = 'pin'")
+    if bc.name is not None and not bc.name.strip():
+        raise CaseError(f"{where}.name: must be a non-empty string")
     if bc.type in ("fixed", "pin"):
         if not bc.components or any(c not in COMPONENTS for c in bc.components):
             raise CaseError(f"{where}.components: must be a non-empty list of 'x' and/or 'y', got {bc.components!r}")
@@ -455,6 +508,92 @@ def _check_bc(bc: BCSpec, where: str) -> None:
             raise CaseError(f"{where}.ramp: only for type = 'velocity' (got type = '{bc.type}')")
         if not (math.isfinite(bc.ramp) and bc.ramp >= 0):
             raise CaseError(f"{where}.ramp: must be a finite time >= 0 (s), got {bc.ramp!r}")
+
+
+def _check_bc_names(bcs) -> None:
+    names = [bc.name or f"bc.{i}" for i, bc in enumerate(bcs)]
+    for i, name in enumerate(names):
+        if name in names[:i]:
+            raise CaseError(f"bc.{i}.name: {name!r} is already the name of bc.{names.index(name)}; names must be unique")
+
+
+def _finite_numbers(v, n: int) -> bool:
+    return (isinstance(v, list) and len(v) == n
+            and all(isinstance(a, NUM) and not isinstance(a, bool) and math.isfinite(a) for a in v))
+
+
+def _check_region(region: dict, where: str) -> None:
+    """``{box = [xmin, xmax, ymin, ymax]}`` or ``{disc = [x, y, r]}`` (m)."""
+    if len(region) != 1 or next(iter(region)) not in ("box", "disc"):
+        raise CaseError(f"{where}: expected one key, box = [xmin, xmax, ymin, ymax] or disc = [x, y, r] (m), "
+                        f"got {sorted(region)}")
+    (kind, v), = region.items()
+    if kind == "box":
+        if not _finite_numbers(v, 4):
+            raise CaseError(f"{where}.box: must be four finite numbers [xmin, xmax, ymin, ymax] (m), got {v!r}")
+        if not (v[0] < v[1] and v[2] < v[3]):
+            raise CaseError(f"{where}.box: need xmin < xmax and ymin < ymax, got {v!r}")
+    else:
+        if not _finite_numbers(v, 3):
+            raise CaseError(f"{where}.disc: must be three finite numbers [x, y, r] (m), got {v!r}")
+        if not v[2] > 0:
+            raise CaseError(f"{where}.disc: the radius r must be > 0, got {v[2]!r}")
+
+
+def _check_cutout(c: CutoutSpec, where: str) -> None:
+    """The keys of the cut-out's shape are given, no others; the shape is not degenerate."""
+    needed = CUTOUT_KEYS[c.shape]
+    for key in needed:
+        if getattr(c, key) is None:
+            raise CaseError(f"{where}.{key}: required for shape = '{c.shape}'")
+    for key in sorted({k for keys in CUTOUT_KEYS.values() for k in keys} - set(needed)):
+        if getattr(c, key) is not None:
+            raise CaseError(f"{where}.{key}: not a key of shape = '{c.shape}' (its keys: {', '.join(needed)})")
+    if c.shape == "rectangle" and not (c.xmin < c.xmax and c.ymin < c.ymax):
+        raise CaseError(f"{where}: need xmin < xmax and ymin < ymax")
+    if c.shape == "polygon":
+        from .geometry import polygon_area, polygon_self_intersection
+
+        if len(c.vertices) < 3:
+            raise CaseError(f"{where}.vertices: a polygon needs at least 3 vertices, got {len(c.vertices)}")
+        for i, p in enumerate(c.vertices):
+            if not _finite_numbers(p, 2):
+                raise CaseError(f"{where}.vertices.{i}: must be a pair of finite numbers [x, y] (m), got {p!r}")
+        crossing = polygon_self_intersection(c.vertices)
+        if crossing is not None:
+            raise CaseError(f"{where}.vertices: the polygon intersects itself (edges {crossing[0]} and {crossing[1]}, "
+                            "edge i runs from vertex i to vertex i + 1)")
+        if polygon_area(c.vertices) == 0.0:
+            raise CaseError(f"{where}.vertices: the polygon has zero area")
+
+
+def _check_node_sets(case: Case) -> None:
+    """Cut-outs and condition regions against the real nodes, before any model is built.
+
+    Uses the same node positions ``((i + 1/2) dx, (j + 1/2) dx)`` and the same
+    geometry as the lattice (:mod:`icepd.geometry`).
+    """
+    if not case.cutout and not any(bc.region is not None for bc in case.bc):
+        return
+    import numpy as np
+
+    from . import geometry
+
+    dx, g = case.dx, case.grid
+    x, y = np.meshgrid((np.arange(g.nx) + 0.5) * dx, (np.arange(g.ny) + 0.5) * dx)
+    tol = geometry.TOLERANCE * dx
+    removed = np.zeros(x.shape, dtype=bool)
+    for i, c in enumerate(case.cutout):
+        inside = geometry.shape_of(c).contains(x, y, tol)
+        if not inside.any():
+            raise CaseError(f"cutout.{i}: removes no node of the plate (node centres at ((i + 1/2) dx, (j + 1/2) dx), "
+                            f"dx = {dx:.6g} m); for a cut of zero width use a [[precrack]]")
+        removed |= inside
+    if removed.all():
+        raise CaseError("cutout: the cut-outs remove every node of the plate")
+    for i, bc in enumerate(case.bc):
+        if bc.region is not None and not (geometry.region_mask(bc.region, x, y, tol) & ~removed).any():
+            raise CaseError(f"bc.{i}.region: selects no node of the plate")
 
 
 def _check_grains(g: GrainsSpec) -> None:

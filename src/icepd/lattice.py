@@ -21,6 +21,8 @@ from functools import cached_property
 
 import numpy as np
 
+from . import geometry
+
 REGION_REAL = 0
 REGION_VIRTUAL = {"left": 1, "right": 2, "bottom": 3, "top": 4}
 REGION_NONE = -1
@@ -107,6 +109,11 @@ class Lattice:
     """Grid geometry: real nodes, virtual layers, node positions and regions.
 
     ``layers`` maps each edge name to its number of virtual layers (0 = none).
+    ``cutouts`` are shapes (:mod:`icepd.geometry`) removed from the plate:
+    a node (real or virtual) strictly inside one does not exist (its region
+    is :data:`REGION_NONE`), and a bond whose segment meets a cut-out's
+    interior is not a bond (:attr:`bond_exists`), so it is never counted as
+    damage.  The grid itself stays the full rectangle.
     """
 
     nx: int
@@ -115,6 +122,7 @@ class Lattice:
     thickness: float
     stencil: Stencil
     layers: dict
+    cutouts: tuple = ()
 
     @property
     def offset_x(self) -> int:
@@ -154,11 +162,20 @@ class Lattice:
         reg[y0 : y0 + self.ny, x0 + self.nx :] = REGION_VIRTUAL["right"]
         reg[:y0, x0 : x0 + self.nx] = REGION_VIRTUAL["bottom"]
         reg[y0 + self.ny :, x0 : x0 + self.nx] = REGION_VIRTUAL["top"]
+        if self.cutouts:
+            x, y = self.coordinates
+            reg[geometry.inside_any(self.cutouts, x, y, self.tolerance)] = REGION_NONE
         return reg
+
+    @property
+    def tolerance(self) -> float:
+        """Length (m) within which a point counts as on a shape's boundary (:mod:`icepd.geometry`)."""
+        return geometry.TOLERANCE * self.dx
 
     @cached_property
     def exists(self) -> np.ndarray:
-        """(NY, NX) bool: a node is there (corner blocks between layers are empty)."""
+        """(NY, NX) bool: a node is there (not in an empty corner block between layers,
+        not inside a cut-out)."""
         return self.region != REGION_NONE
 
     @property
@@ -167,7 +184,8 @@ class Lattice:
         return self.region == REGION_REAL
 
     def edge_row(self, edge: str) -> np.ndarray:
-        """(NY, NX) bool: the outermost row/column of real nodes at ``edge``."""
+        """(NY, NX) bool: the existing nodes of the outermost row/column of real
+        nodes at ``edge`` (a cut-out through that row leaves a gap in it)."""
         mask = np.zeros(self.shape, dtype=bool)
         x0, y0 = self.offset_x, self.offset_y
         xs, ys = slice(x0, x0 + self.nx), slice(y0, y0 + self.ny)
@@ -181,7 +199,7 @@ class Lattice:
             mask[y0 + self.ny - 1, xs] = True
         else:
             raise ValueError(f"unknown edge {edge!r}")
-        return mask
+        return mask & self.exists
 
     def layer_mask(self, edge: str) -> np.ndarray:
         """(NY, NX) bool: the virtual layers outside ``edge``."""
@@ -196,16 +214,77 @@ class Lattice:
 
     @cached_property
     def bond_exists(self) -> np.ndarray:
-        """(K, NY, NX) bool: both ends of the bond exist."""
+        """(K, NY, NX) bool: both ends of the bond exist and its segment meets no cut-out."""
         out = np.zeros((self.stencil.size,) + self.shape, dtype=bool)
         for k in range(self.stencil.size):
             src, nb = neighbour_view(self.exists, int(self.stencil.di[k]), int(self.stencil.dj[k]))
             out[k][src] = self.exists[src] & nb
+        if self.cutouts:
+            out &= ~self.cutout_bonds(out)
         return out
 
+    def cutout_bonds(self, candidates: np.ndarray) -> np.ndarray:
+        """(K, NY, NX) bool: bonds among ``candidates`` whose segment meets a cut-out's interior.
 
-def make_lattice(lx: float, ly: float, nx: int, ny: int, horizon: float, thickness: float, layers: dict, partial_volume: bool = True) -> Lattice:
-    """Build the grid of a ``lx x ly`` plate (m) with ``nx x ny`` real nodes."""
+        Both ends of such a bond lie outside the cut-out, so both lie within
+        one bond length (<= delta) of its boundary: only those nodes are tested.
+        Each bond is decided once and mirrored, so both copies agree.
+        """
+        st, tol = self.stencil, self.tolerance
+        x, y = self.coordinates
+        cut = np.zeros_like(candidates)
+        for shape in self.cutouts:
+            near = self.exists & (shape.distance_to_boundary(x, y) <= st.horizon + tol)
+            near_far = [neighbour_view(near, int(st.di[k]), int(st.dj[k])) for k in range(st.size)]
+            for k in range(st.size):
+                if st.opposite[k] < k:
+                    continue  # decided from the other end, then mirrored
+                src, nb = near_far[k]
+                test = np.zeros(self.shape, dtype=bool)
+                test[src] = near[src] & nb
+                test &= candidates[k]
+                iy, ix = np.nonzero(test)
+                if len(iy) == 0:
+                    continue
+                ax, ay = x[iy, ix], y[iy, ix]
+                bx, by = ax + st.di[k] * self.dx, ay + st.dj[k] * self.dx
+                cut[k, iy, ix] |= shape.crosses(ax, ay, bx, by, tol)
+        return st.mirror(cut)
+
+    def cell_mesh(self, real_only: bool = True) -> tuple[np.ndarray, np.ndarray]:
+        """The cells of the existing nodes as a quadrilateral mesh.
+
+        Each node owns the square cell of side dx centred on it (its volume
+        dx^2 b), so this mesh has exactly the PD plate's shape, cut-outs
+        included (a curved hole as the staircase of the cells the PD nodes
+        fill).  ``real_only``: the real plate's cells, without virtual layers.
+
+        Returns ``points`` (2, P) (m) and ``cells`` (4, Q) int64 corner
+        indices, counter-clockwise from the lower left: the ``p`` and ``t``
+        of ``skfem.MeshQuad(points, cells)``.  Cell ``q`` belongs to the
+        ``q``-th selected node in row-major grid order, so an element
+        centroid is a PD node.
+        """
+        nodes = self.real if real_only else self.exists
+        ny, nx = self.shape
+        iy, ix = np.nonzero(nodes)
+        corner = np.zeros((ny + 1, nx + 1), dtype=bool)  # corner (j, i) at the lower left of node (j, i)
+        for oy in (0, 1):
+            for ox in (0, 1):
+                corner[iy + oy, ix + ox] = True
+        index = np.full(corner.shape, -1, dtype=np.int64)
+        index[corner] = np.arange(np.count_nonzero(corner))
+        cy, cx = np.nonzero(corner)
+        points = np.vstack([(cx - self.offset_x) * self.dx, (cy - self.offset_y) * self.dx]).astype(float)
+        cells = np.vstack([index[iy, ix], index[iy, ix + 1], index[iy + 1, ix + 1], index[iy + 1, ix]])
+        return points, cells
+
+
+def make_lattice(lx: float, ly: float, nx: int, ny: int, horizon: float, thickness: float, layers: dict,
+                 partial_volume: bool = True, cutouts=()) -> Lattice:
+    """Build the grid of a ``lx x ly`` plate (m) with ``nx x ny`` real nodes,
+    less the ``cutouts`` (shapes of :mod:`icepd.geometry`)."""
     dx = lx / nx
     full = {e: int(layers.get(e, 0)) for e in ("left", "right", "bottom", "top")}
-    return Lattice(nx=nx, ny=ny, dx=dx, thickness=thickness, stencil=Stencil(dx, horizon, partial_volume), layers=full)
+    return Lattice(nx=nx, ny=ny, dx=dx, thickness=thickness, stencil=Stencil(dx, horizon, partial_volume), layers=full,
+                   cutouts=tuple(cutouts))

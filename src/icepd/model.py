@@ -16,6 +16,7 @@ from . import material
 from .bc import Loads, build_loads, required_layers
 from .case import Case, CaseError
 from .contact import ContactSetup, build_contact
+from .geometry import cutout_shapes
 from .grains import Polycrystal, load_grains_csv, make_polycrystal, polycrystal_from_arrays
 from .lattice import Lattice, make_lattice
 
@@ -151,7 +152,8 @@ def fitted_crystal(case: Case, lattice: Lattice, polycrystal: Polycrystal, const
 def build_model(case: Case) -> Model:
     """Discretise ``case``: grid, grains, bonds, loads."""
     p, g, m = case.plate, case.grid, case.material
-    lattice = make_lattice(p.lx, p.ly, g.nx, g.ny, case.horizon, p.thickness, required_layers(case), g.partial_volume)
+    lattice = make_lattice(p.lx, p.ly, g.nx, g.ny, case.horizon, p.thickness, required_layers(case), g.partial_volume,
+                           cutouts=cutout_shapes(case))
     kappa = bondlib.calibration_factor(lattice) if m.calibrate else 1.0
     if m.model == "isotropic":
         q11, q22, q12, _ = material.isotropic_q(m.E)
