@@ -275,6 +275,8 @@ def run_sizes(sizes, quick: bool, progress=None) -> list[dict]:
             steps = 200 if n <= 200 else 100
             kw = dict(steps=steps, repeats=3, adr_iterations=steps, numpy_steps=3 if n <= 200 else 2, numpy_repeats=2)
         rec = measure(n, **kw)
+        if n == max(sizes):  # one indenter against the same plate (README 'Ice against structures')
+            rec.update(contact_step(n, steps=kw["steps"], rounds=kw["repeats"]))
         recs.append(rec)
         if progress:
             progress(rec)
@@ -369,6 +371,52 @@ def main(quick: bool = False, as_json: bool = False, sizes: list[int] | None = N
         print("best of repeats (wall clock); a bond update is one directed bond per force evaluation")
         print(table(recs))
         for r in recs:
+            if "contact_ms_per_step" in r:
+                print(f"N={r['n']}, one rigid indenter: {r['contact_ms_per_step']:.2f} ms per step with contact, "
+                      f"{r['no_contact_ms_per_step']:.2f} ms without ({r['contact_step_ratio']:.3f}x; alternating "
+                      f"repeats, best of each); {r['contact_nodes']} nodes in contact at the end")
+        for r in recs:
             if not r.get("numpy_matches", True):
                 print(f"WARNING: N={r['n']}: NumPy reference forces differ by {r['numpy_max_rel_diff']:.2e} (relative)")
     return 0
+
+
+def contact_step(n: int, steps: int = 100, rounds: int = 3) -> dict:
+    """Time per dynamic step with one rigid indenter against the plate and without.
+
+    The fracture case at N, and the same case with a 2 mm circle pressed into
+    its top edge at 5 m/s (``contact_*``): models built once, the two timed in
+    alternation ``rounds`` times (same machine state), best of each.
+    ``contact_step_ratio`` = with / without.
+    """
+    from .case import load_case
+    from .model import build_model
+
+    over = [f"grid.nx={n}", f"grid.ny={n}"]
+    plain = build_model(load_case(case_path(), over))
+    case = load_case(case_path(), over)
+    r = 2.0e-3
+    top = case.plate.ly
+    indented = dataclasses.replace(case, indenter=(dataclasses.replace(
+        _circle_spec(), center=[0.5 * case.plate.lx, top + r], radius=r, velocity=[0.0, -5.0]),))
+    with_contact = build_model(indented)
+    dt = case.solver.dt
+    time_dynamic(plain, dt, 3, 1)
+    time_dynamic(with_contact, dt, 3, 1)
+    best = {"plain": float("inf"), "contact": float("inf")}
+    res = None
+    for _ in range(rounds):
+        best["plain"] = min(best["plain"], time_dynamic(plain, dt, steps, 1)[0])
+        s, res = time_dynamic(with_contact, dt, steps, 1)
+        best["contact"] = min(best["contact"], s)
+    directed = plain.bonds.directed_count
+    return {"contact_ms_per_step": best["contact"] * 1e3, "no_contact_ms_per_step": best["plain"] * 1e3,
+            "step_with_contact_bond_updates_per_s": directed / best["contact"],
+            "contact_step_ratio": best["contact"] / best["plain"],
+            "contact_nodes": int(res.history["indenter_0_contact_nodes"][-1])}
+
+
+def _circle_spec():
+    from .case import IndenterSpec
+
+    return IndenterSpec(shape="circle", center=[0.0, 0.0], radius=1.0)

@@ -41,6 +41,13 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("plot", help="redraw the figures of a run directory")
     p.add_argument("run_dir")
 
+    p = sub.add_parser("animate", help="GIF of damage over time from a run's snapshots")
+    p.add_argument("run_dir")
+    p.add_argument("--out", help="GIF file (default RUN_DIR/damage.gif)")
+    p.add_argument("--fps", type=int, default=8, help="frames per second (default 8)")
+    p.add_argument("--frame", metavar="PNG", help="also write one frame (the last, or --frame-index) as a PNG")
+    p.add_argument("--frame-index", type=int, default=-1, help="snapshot index of --frame (default -1: the last)")
+
     p = sub.add_parser("validate", help="peridynamics (ADR) against FEM on the same case")
     _case_args(p)
     p.add_argument("--out", help="output directory (default runs/CASE_NAME-validation)")
@@ -172,6 +179,21 @@ def cmd_info(args) -> int:
     return 0
 
 
+def cmd_animate(args) -> int:
+    from .animate import AnimateError, animate_run
+
+    try:
+        out = animate_run(Path(args.run_dir), Path(args.out) if args.out else None, fps=max(1, args.fps),
+                          frame_png=Path(args.frame) if args.frame else None, frame=args.frame_index)
+    except AnimateError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    print(out)
+    if args.frame:
+        print(args.frame)
+    return 0
+
+
 def cmd_plot(args) -> int:
     from .plot import plot_run_dir
 
@@ -218,7 +240,7 @@ def cmd_bench(args) -> int:
 
 
 COMMANDS = {"run": cmd_run, "info": cmd_info, "plot": cmd_plot, "validate": cmd_validate,
-            "sweep": cmd_sweep, "bench": cmd_bench}
+            "sweep": cmd_sweep, "bench": cmd_bench, "animate": cmd_animate}
 
 
 def main(argv=None) -> int:

@@ -109,6 +109,10 @@ def plot_arrays(data: dict, out: Path, lx: float, ly: float, title: str = "") ->
     fig, ax = _run_figure(plt, 1, (6, 5.2), left=0.1, right=0.98, bottom=0.1, top=0.92)
     draw_field(ax, x, gi, data["damage"], "damage φ", cmap="inferno", vmin=0.0, vmax=1.0)
     draw_segments(ax, boundary_segments_from(data, lx, ly), color="cyan", lw=0.5)
+    if data.get("indenters"):  # rigid bodies where they are at the end of the run
+        from .plot_contact import draw_indenters
+
+        draw_indenters(ax, data["indenters"], float(data["history"]["time"][-1]))
     ax.set_title(f"damage φ {title}")
     paths.append(out / "damage.png")
     fig.savefig(paths[-1], dpi=150)
@@ -130,6 +134,10 @@ def plot_arrays(data: dict, out: Path, lx: float, ly: float, title: str = "") ->
         plt.close(fig)
         if "broken_grain_boundary" in hist:
             paths.append(plot_fracture_history(hist, out / "fracture_history.png"))
+        if data.get("indenters"):
+            from .plot_contact import contact_figures
+
+            paths += contact_figures(data, out)
     elif "residual" in hist and len(hist["residual"]):
         fig, ax = _run_figure(plt, 1, (6.5, 4), left=0.13, top=0.92)
         ax.semilogy(hist["iteration"], hist["residual"])
@@ -214,6 +222,9 @@ def plot_result(result, out: Path) -> list[Path]:
     if result.model.polycrystal is not None:
         data["grain_seeds"] = result.model.polycrystal.seeds
         data["grain_theta"] = result.model.polycrystal.theta
+    from .plot_contact import contact_data_from_result
+
+    data.update(contact_data_from_result(result))
     p = result.case.plate
     return plot_arrays(data, out, p.lx, p.ly, title=result.case.name)
 
@@ -222,7 +233,10 @@ def plot_run_dir(run_dir: Path) -> list[Path]:
     """Redraw the figures of a run directory from its ``result.h5``."""
     import tomllib
 
+    from .plot_contact import contact_data_from_run
+
     data = load_run(run_dir)
+    data.update(contact_data_from_run(run_dir, data))
     case = tomllib.loads(data["case_toml"])
     return plot_arrays(data, Path(run_dir), case["plate"]["lx"], case["plate"]["ly"], title=case.get("name", ""))
 
@@ -255,6 +269,11 @@ def plot_setup(model, path: Path) -> Path:
     handles = [Patch(color=c, label=lab) for c, lab in zip(colors, labels)]
     if model.case.precrack:
         handles.append(Patch(color="m", label="pre-crack"))
+    if model.contact is not None:  # the rigid indenters at t = 0
+        from .plot_contact import OUTLINE, draw_indenters
+
+        draw_indenters(ax, model.contact.indenters, 0.0)
+        handles.append(Patch(facecolor="#9aa5b1", edgecolor=OUTLINE["color"], label="indenter (rigid)"))
     ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.08), ncol=3, fontsize=8)
     ax.set_xlabel("x (mm)")
     ax.set_ylabel("y (mm)")

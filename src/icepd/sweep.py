@@ -44,7 +44,10 @@ from .case import CaseError
 
 MEASURES = ("intergranular_fraction", "gb_bond_share", "intergranular_ratio", "damaged_area_fraction",
             "broken_bonds", "broken_grain_boundary", "broken_interior", "max_crack_speed", "mean_crack_speed",
-            "energy_balance_error", "nodes", "bonds", "wall_seconds", "bond_updates_per_second")
+            "energy_balance_error", "nodes", "bonds", "wall_seconds", "bond_updates_per_second",
+            # ice against structures (first indenter; README 'Ice against structures')
+            "indenter_width", "peak_force", "mean_force", "global_pressure", "mean_pressure", "dominant_frequency",
+            "max_penetration")
 SEED_KEY = "grains.seed"
 
 
@@ -211,6 +214,10 @@ def run_sweep(spec: SweepSpec, out: str | Path | None = None, scheduler: str | N
               "failed": sum(r["status"] == "failed" for r in rows), "redone": len(todo), "csv": str(csv_path)}
     if SEED_KEY in spec.parameters:
         report["stats"] = str(write_stats(out / "stats.csv", rows, [k for k in spec.parameters if k != SEED_KEY]))
+    if any(k.startswith("indenter.") for k in spec.parameters):  # global pressure against structure width
+        from .plot_contact import sweep_pressure_plot
+
+        report["pressure_width"] = str(sweep_pressure_plot(rows, out / "pressure_width.png"))
     if spec.montage is not None:
         from .plot import damage_montage
 
