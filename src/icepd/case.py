@@ -435,6 +435,9 @@ def _check_consistency(case: Case) -> None:
     for i, pc in enumerate(case.precrack):
         if pc.start == pc.end:
             raise CaseError(f"precrack.{i}.end: a pre-crack needs two distinct points")
+        if not _segment_meets_box(pc.start, pc.end, p.lx, p.ly):
+            raise CaseError(f"precrack.{i}: the segment {pc.start} -> {pc.end} (m) lies entirely outside the "
+                            f"plate [0, {p.lx:g}] x [0, {p.ly:g}] m; it would remove no bond")
     for i, r in enumerate(case.no_fail):
         if not (r.xmin < r.xmax and r.ymin < r.ymax):
             raise CaseError(f"no_fail.{i}: need xmin < xmax and ymin < ymax")
@@ -594,6 +597,21 @@ def _check_node_sets(case: Case) -> None:
     for i, bc in enumerate(case.bc):
         if bc.region is not None and not (geometry.region_mask(bc.region, x, y, tol) & ~removed).any():
             raise CaseError(f"bc.{i}.region: selects no node of the plate")
+
+
+def _segment_meets_box(a, b, lx: float, ly: float) -> bool:
+    """Does the segment a-b meet the closed rectangle [0, lx] x [0, ly]?  (Liang-Barsky clip.)"""
+    t0, t1 = 0.0, 1.0
+    dx, dy = b[0] - a[0], b[1] - a[1]
+    for p, q in ((-dx, a[0]), (dx, lx - a[0]), (-dy, a[1]), (dy, ly - a[1])):
+        if p == 0:
+            if q < 0:
+                return False
+        elif p < 0:
+            t0 = max(t0, q / p)
+        else:
+            t1 = min(t1, q / p)
+    return t0 <= t1
 
 
 def _check_grains(g: GrainsSpec) -> None:

@@ -1,7 +1,11 @@
 """Command line: ``icepd run | info | plot | validate | sweep | bench``.
 
-Thin: parses arguments, calls the library, prints.  Invalid input exits with
-status 2 before any work starts and without creating a run directory.
+Thin: parses arguments, calls the library, prints.  Invalid input (case,
+command line, files named in them) exits with status 2 and one message naming
+the key or file, before any work starts and without creating a run
+directory.  An existing run directory is never replaced without
+``--overwrite``.  An internal error (a bug) prints one line and the file
+holding its traceback, exit status 1.
 """
 
 from __future__ import annotations
@@ -12,6 +16,7 @@ import sys
 from pathlib import Path
 
 EXIT_BAD_INPUT = 2
+OUTPUT_MARKERS = ("summary.json", "result.h5", "case.toml", "validation.json")  # files icepd writes
 
 
 def _case_args(p: argparse.ArgumentParser, optional: bool = False) -> None:
@@ -32,6 +37,7 @@ def build_parser() -> argparse.ArgumentParser:
                    "was given; the case comes from the checkpoint)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--no-figures", action="store_true", help="skip PNG figures")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing run directory (atomically, once done)")
 
     p = sub.add_parser("info", help="size of a case without running it")
     _case_args(p)
@@ -51,6 +57,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("validate", help="peridynamics (ADR) against FEM on the same case")
     _case_args(p)
     p.add_argument("--out", help="output directory (default runs/CASE_NAME-validation)")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing output directory")
     p.add_argument("--quiet", action="store_true")
 
     p = sub.add_parser("sweep", help="run a parameter sweep on Dask")
@@ -105,6 +112,7 @@ def cmd_run(args) -> int:
         case = _load(args)
         out = Path(args.out) if args.out else Path("runs") / case.name
         _refuse_stopped_run(out, getattr(args, "overwrite", False))
+        check_out_dir(out, args.overwrite)
     model = build_model(case)
     if case.solver.kind == "dynamic":
         check_time_step(model, case.solver.dt)
@@ -125,15 +133,62 @@ def cmd_run(args) -> int:
     else:
         print(f"  {s['steps']} steps of {s['dt']:.3g} s, {s['broken_bonds']} bonds broken, "
               f"energy balance error {s['energy_balance_error']:.2e}")
-        for key in ("intergranular_fraction", "damaged_area_fraction", "gb_bond_share", "max_crack_speed", "mean_crack_speed"):
+        for key in ("intergranular_fraction", "damaged_area_fraction", "gb_bond_share"):
             if key in s and s[key] is not None:
                 print(f"  {key.replace('_', ' ')}: {s[key]:.4g}")
-    print(f"  {s['bond_updates_per_second'] / 1e6:.0f} million bond updates per second, {s['wall_seconds']:.1f} s wall")
+        _print_crack_speeds(s)
+    if "compile_seconds" in s:
+        print(f"  compile: {s['compile_seconds']:.1f} s (numba kernels compiled, or loaded from numba's cache)")
+    print(f"  {s['bond_updates_per_second'] / 1e6:.0f} million bond updates per second over "
+          f"{s['solver_seconds']:.1f} s of solver work, {s['wall_seconds']:.1f} s wall")
     print(f"  results: {out}/ (result.h5, fields.vtu, summary.json)")
     if case.output.figures and not args.no_figures:
         pngs = ", ".join(sorted(p.name for p in out.glob("*.png")))
         print(f"  pictures: {out}/ ({pngs})")
     return 0
+
+
+def _print_crack_speeds(s: dict) -> None:
+    """Crack speeds with their uncertainty and window; coalescence jumps apart (metrics.py)."""
+    if s.get("max_crack_speed") is not None:
+        mean = "" if s.get("mean_crack_speed") is None else (
+            f", mean {s['mean_crack_speed']:.0f} +- {s['mean_crack_speed_error']:.0f}")
+        print(f"  crack speed: max {s['max_crack_speed']:.0f} +- {s['max_crack_speed_error']:.0f} m/s{mean} "
+              f"(fits over {s['crack_speed_window'] * 1e6:.2g} us; Rayleigh speed {s['rayleigh_speed']:.0f} m/s)")
+    jumps = s.get("coalescence") or []
+    if jumps:
+        big = max(jumps, key=lambda ev: ev["length"])
+        print(f"  coalescence: {len(jumps)} jump(s) of the crack tip (damage ahead linking up, not a speed); "
+              f"largest {big['length'] * 1e3:.2f} mm at {big['time'] * 1e6:.2f} us")
+
+
+def check_out_dir(out: Path, overwrite: bool, flag: str = "--out") -> None:
+    """:class:`CaseError` unless a run can write the directory ``out``: an existing,
+    non-empty ``out`` needs ``overwrite`` (it is then replaced only once the new
+    one is complete); a file in the way or an unwritable parent is refused."""
+    import os
+
+    from .case import CaseError
+
+    out = Path(out)
+    if out.exists() or out.is_symlink():
+        if not out.is_dir():
+            raise CaseError(f"{flag} {out}: exists and is not a directory; choose another {flag}")
+        if any(out.iterdir()):
+            ours = any((out / name).is_file() for name in OUTPUT_MARKERS)
+            if not ours:  # never replace a directory icepd did not write, even with --overwrite
+                raise CaseError(f"{flag} {out}: exists and is not an icepd output directory (no "
+                                f"{', '.join(OUTPUT_MARKERS)}); choose another {flag}")
+            if not overwrite:
+                raise CaseError(f"{flag} {out}: exists (an earlier run's results); give --overwrite to "
+                                f"replace it, or choose another {flag}")
+    parent = out.absolute().parent
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir():
+        raise CaseError(f"{flag} {out}: {parent} is a file, not a directory")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise CaseError(f"{flag} {out}: cannot write in {parent} (permission denied)")
 
 
 def _refuse_stopped_run(out: Path, overwrite: bool) -> None:
@@ -197,10 +252,18 @@ def cmd_animate(args) -> int:
 def cmd_plot(args) -> int:
     from .plot import plot_run_dir
 
+    from .case import CaseError
+
     run_dir = Path(args.run_dir)
     if not (run_dir / "result.h5").is_file():
-        print(f"error: {run_dir} is not a run directory (no result.h5)", file=sys.stderr)
-        return EXIT_BAD_INPUT
+        raise CaseError(f"{run_dir}: not a run directory (no result.h5); give the directory a run wrote")
+    try:
+        import h5py
+
+        with h5py.File(run_dir / "result.h5", "r") as f:
+            _ = f.attrs["case"], f["x"]
+    except (OSError, KeyError) as exc:
+        raise CaseError(f"{run_dir / 'result.h5'}: not a readable icepd result file ({exc})") from None
     for path in plot_run_dir(run_dir):
         print(path)
     return 0
@@ -211,6 +274,7 @@ def cmd_validate(args) -> int:
 
     case = _load(args)
     out = Path(args.out) if args.out else Path("runs") / f"{case.name}-validation"
+    check_out_dir(out, args.overwrite)
     _announce_compile(args.quiet)
     report = validate(case, out, quiet=args.quiet)
     for comp in ("u_x", "u_y"):
@@ -225,9 +289,14 @@ def cmd_validate(args) -> int:
 
 
 def cmd_sweep(args) -> int:
-    from .sweep import load_sweep, run_sweep
+    from .sweep import check_runs, load_sweep, run_sweep
 
+    from .case import CaseError
+
+    if args.workers is not None and args.workers < 1:
+        raise CaseError(f"--workers: must be >= 1, got {args.workers}")
     spec = load_sweep(args.sweep)
+    check_runs(spec)
     table = run_sweep(spec, out=args.out, scheduler=args.scheduler, workers=args.workers, quiet=args.quiet)
     print(f"sweep: {table['done']} done, {table['failed']} failed, table {table['csv']}")
     return 0 if table["failed"] == 0 else 1
@@ -244,14 +313,40 @@ COMMANDS = {"run": cmd_run, "info": cmd_info, "plot": cmd_plot, "validate": cmd_
 
 
 def main(argv=None) -> int:
+    """Entry point; returns the exit status (2: bad input, 1: internal error or a failed sweep run)."""
     from .case import CaseError
 
-    args = build_parser().parse_args(argv)
+    try:
+        args = build_parser().parse_args(argv)
+    except SystemExit as exc:  # argparse printed the usage and the error (status 2), or --help (0)
+        return exc.code if isinstance(exc.code, int) else EXIT_BAD_INPUT
     try:
         return COMMANDS[args.command](args)
     except CaseError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except MemoryError:
+        print("error: out of memory; choose smaller grid.nx and grid.ny (icepd info CASE gives the estimate)",
+              file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except Exception as exc:  # a bug: one line for the user, the traceback in a file
+        where = _write_traceback(argv)
+        text = (str(exc).strip().splitlines() or [""])[0]
+        print(f"icepd: internal error (a bug, not your input): {type(exc).__name__}: {text}; "
+              f"full traceback in {where}", file=sys.stderr)
+        return 1
+
+
+def _write_traceback(argv) -> str:
+    """Write the current exception's traceback to a temporary file; returns its path."""
+    import tempfile
+    import traceback
+
+    fd, path = tempfile.mkstemp(prefix="icepd-traceback-", suffix=".txt")
+    with open(fd, "w") as f:
+        f.write(f"icepd {_version()}: {' '.join(sys.argv[:1] + list(sys.argv[1:] if argv is None else argv))}\n\n")
+        traceback.print_exc(file=f)
+    return path
 
 
 if __name__ == "__main__":

@@ -15,12 +15,23 @@ Conventions:
   (8-connected on the grid), lies ahead of the tip (beyond the line through
   the tip normal to the notch) and is nearer to this notch tip than to any
   other; its distance from the notch tip is the crack extension.  The notch's
-  own damage does not count, and two cracks that meet do not swap tips.  The crack speed is the extension's growth over a window of
-  :func:`speed_window` (long enough that one grid spacing is less than 10% of
-  the Rayleigh speed), so the grid's discreteness does not read as speed;
-  damage runs up to a horizon ahead of the true tip, so this windowed maximum
-  can exceed the average by about delta / window.  ``mean_crack_speed`` is the
-  least-squares slope of the extension once it exceeds one horizon.
+  own damage does not count, and two cracks that meet do not swap tips.  The
+  raw tip history (``crack_extension_<i>``, ``crack_tip_<i>_x/y``) is kept.
+- Crack speeds (:func:`crack_speed_measures`).  Damage runs up to a horizon
+  ahead of the true tip and jitters there, so the extension's growth between
+  two history steps is no speed.  The speed is the least-squares slope of the
+  extension over a centred window of :data:`SPEED_WINDOW_HORIZONS` horizons
+  of advance at the Rayleigh speed (:func:`speed_window`; 0.75 us at N = 200),
+  with the slope's standard error as its uncertainty: a tip error of up to
+  one horizon then moves the speed by at most 1/6 of c_R, and the fit averages
+  it down.  ``max_crack_speed`` is the largest windowed slope,
+  ``mean_crack_speed`` the slope over the whole growth once the crack is one
+  horizon long.
+- Coalescence.  Growth within one history interval by more than the Rayleigh
+  speed allows plus two horizons is no running crack but damage ahead of the
+  tip linking up with it (weak grain boundaries, coarse grids, the notch line
+  failing at once): such jumps are reported as events (time, length), not as
+  speed; windows never span one, and the mean speed leaves their length out.
 """
 
 from __future__ import annotations
@@ -81,10 +92,15 @@ def notch_tips(model: Model) -> list[tuple[float, float]]:
     return [tuple(pc.start) if inset(pc.start) > inset(pc.end) else tuple(pc.end) for pc in model.case.precrack]
 
 
+SPEED_WINDOW_HORIZONS = 6.0  # crack-speed fit window: horizons of advance at the Rayleigh speed
+COALESCENCE_HORIZONS = 2.0   # growth in one history interval beyond c_R dt + this many horizons: a jump
+
+
 def speed_window(model: Model) -> float:
-    """Time window (s) for crack speeds: 10 grid spacings at the Rayleigh speed."""
+    """Time window (s) of the crack-speed fits: :data:`SPEED_WINDOW_HORIZONS`
+    horizons at the Rayleigh speed."""
     c_r = rayleigh_speed(model.case.material.E, model.density)
-    return 10.0 * model.lattice.dx / c_r
+    return SPEED_WINDOW_HORIZONS * model.lattice.stencil.horizon / c_r
 
 
 class FractureObserver:
@@ -156,6 +172,70 @@ def crack_speeds(time: np.ndarray, extension: np.ndarray, window: float) -> np.n
     return (extension - earlier) / window
 
 
+def coalescence_jumps(time, extension, horizon: float, c_r: float) -> np.ndarray:
+    """Indices ``j`` where the extension grew from sample j to j + 1 by more than
+    ``c_r (t_j+1 - t_j) + COALESCENCE_HORIZONS horizon``: damage linking up, no running tip."""
+    time, extension = np.asarray(time, dtype=float), np.asarray(extension, dtype=float)
+    limit = c_r * np.diff(time) + COALESCENCE_HORIZONS * horizon
+    return np.nonzero(np.diff(extension) > limit)[0]
+
+
+def _slope(t: np.ndarray, e: np.ndarray) -> tuple[float, float]:
+    """Least-squares slope of e(t) and its standard error (NaN with < 3 points)."""
+    tc = t - t.mean()
+    sxx = float(np.dot(tc, tc))
+    if len(t) < 2 or sxx == 0.0:
+        return float("nan"), float("nan")
+    slope = float(np.dot(tc, e - e.mean()) / sxx)
+    if len(t) < 3:
+        return slope, float("nan")
+    resid = e - e.mean() - slope * tc
+    return slope, math.sqrt(float(np.dot(resid, resid)) / (len(t) - 2) / sxx)
+
+
+def crack_speed_measures(time, extension, window: float, horizon: float, c_r: float) -> dict:
+    """Crack speeds (m/s) of one extension series (m) sampled at ``time`` (s).
+
+    Returns ``speed`` and ``speed_error``, arrays like ``time``: the slope of
+    a least-squares line through the samples in the window of length
+    ``window`` centred on each sample, and its standard error (NaN where the
+    window reaches past the series or over a coalescence jump);
+    ``max``, ``max_error``, ``max_time``: the largest of these slopes, its
+    error and where; ``mean``, ``mean_error``: the slope over all samples
+    once the extension without the jumps exceeds one ``horizon`` (None when
+    fewer than 3); ``coalescence``: ``[(time, length), ...]`` of the jumps
+    (:func:`coalescence_jumps`).
+    """
+    t, e = np.asarray(time, dtype=float), np.asarray(extension, dtype=float)
+    jumps = coalescence_jumps(t, e, horizon, c_r)
+    segment = np.zeros(len(t), dtype=np.int64)
+    segment[jumps + 1] = 1
+    segment = np.cumsum(segment)  # samples between two jumps share a number
+    speed, error = np.full(len(t), np.nan), np.full(len(t), np.nan)
+    half = 0.5 * window
+    eps = 1e-9 * max(window, 1e-300)
+    for i in range(len(t)):
+        if t[i] - half < t[0] - eps or t[i] + half > t[-1] + eps:
+            continue
+        sel = (t >= t[i] - half - eps) & (t <= t[i] + half + eps)
+        if np.any(segment[sel] != segment[i]):
+            continue
+        speed[i], error[i] = _slope(t[sel], e[sel])
+    out = {"speed": speed, "speed_error": error, "max": None, "max_error": None, "max_time": None,
+           "mean": None, "mean_error": None,
+           "coalescence": [(float(t[j + 1]), float(e[j + 1] - e[j])) for j in jumps]}
+    if np.any(np.isfinite(speed)):
+        k = int(np.nanargmax(speed))
+        out.update(max=float(speed[k]), max_error=float(error[k]), max_time=float(t[k]))
+    running = e.copy()
+    for j in jumps:
+        running[j + 1:] -= e[j + 1] - e[j]
+    growing = running > horizon
+    if np.count_nonzero(growing) >= 3:
+        out["mean"], out["mean_error"] = _slope(t[growing], running[growing])
+    return out
+
+
 def fracture_measures(model: Model, history: dict) -> dict:
     """Per-run fracture measures for ``summary.json`` (also adds speed series to ``history``)."""
     n_gb, n_int = broken_by_class(model)
@@ -172,22 +252,27 @@ def fracture_measures(model: Model, history: dict) -> dict:
     }
     out["intergranular_ratio"] = (out["intergranular_fraction"] / out["gb_bond_share"]
                                   if out["intergranular_fraction"] is not None and out["gb_bond_share"] > 0 else None)
-    speeds, means = [], []
     window = speed_window(model)
     horizon = model.lattice.stencil.horizon
+    fits, events = [], []
     for i in range(len(model.case.precrack)):
         key = f"crack_extension_{i}"
         if key in history:
-            v = crack_speeds(history["time"], history[key], window)
-            history[f"crack_speed_{i}"] = v
-            if np.any(np.isfinite(v)):
-                speeds.append(float(np.nanmax(v)))
+            fit = crack_speed_measures(history["time"], history[key], window, horizon, out["rayleigh_speed"])
+            history[f"crack_speed_{i}"] = fit["speed"]
+            history[f"crack_speed_error_{i}"] = fit["speed_error"]
             out[f"crack_extension_{i}"] = float(history[key][-1])
-            growing = np.asarray(history[key]) > horizon
-            if np.count_nonzero(growing) >= 3:
-                means.append(float(np.polyfit(history["time"][growing], history[key][growing], 1)[0]))
-    out["max_crack_speed"] = max(speeds) if speeds else None
-    # average speed: least-squares slope of the extension once it exceeds one horizon
-    out["mean_crack_speed"] = float(np.mean(means)) if means else None
+            fits.append(fit)
+            events += [{"notch": i, "time": t, "length": length} for t, length in fit["coalescence"]]
+    fastest = max((f for f in fits if f["max"] is not None), key=lambda f: f["max"], default=None)
+    out["max_crack_speed"] = fastest["max"] if fastest else None
+    out["max_crack_speed_error"] = fastest["max_error"] if fastest else None
+    out["max_crack_speed_time"] = fastest["max_time"] if fastest else None
+    means = [(f["mean"], f["mean_error"]) for f in fits if f["mean"] is not None]
+    out["mean_crack_speed"] = float(np.mean([m for m, _ in means])) if means else None
+    out["mean_crack_speed_error"] = (float(math.sqrt(sum(err * err for _, err in means if math.isfinite(err)))
+                                           / len(means)) if means else None)
     out["crack_speed_window"] = window
+    out["crack_speed_window_horizons"] = SPEED_WINDOW_HORIZONS
+    out["coalescence"] = sorted(events, key=lambda ev: ev["time"])
     return out

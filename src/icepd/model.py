@@ -7,6 +7,7 @@ no-fail zones.  Nothing here integrates in time.
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -47,6 +48,8 @@ class Model:
     grain: np.ndarray
     grain_direction: np.ndarray | None
     constants: dict
+    build_seconds: float = 0.0  # wall time of build_model (s)
+    build_compile_seconds: float = 0.0  # of which numba compiled or loaded kernels (s)
     contact: ContactSetup | None = None  # rigid indenters and their contact (icepd.contact), None without
 
     @property
@@ -88,9 +91,11 @@ class Model:
         return bound
 
     def memory_bytes(self) -> int:
-        """Model and solver state: bond codes plus about ten (2, NY, NX) float64 node arrays."""
-        ny, nx = self.lattice.shape
-        return self.bonds.nbytes() + 10 * 2 * ny * nx * 8
+        """Model and solver state: bond codes plus about ten (2, NY, NX) float64 node arrays
+        (:func:`icepd.memory.estimate_bytes`, the formula the pre-run memory check uses)."""
+        from .memory import estimate_bytes
+
+        return estimate_bytes(self.lattice.shape, self.lattice.stencil.size, self.bonds.code.itemsize)
 
 
 def polycrystal_for(case: Case) -> Polycrystal:
@@ -149,8 +154,42 @@ def fitted_crystal(case: Case, lattice: Lattice, polycrystal: Polycrystal, const
     return c_fit
 
 
+def check_precracks_cut(case: Case, lattice: Lattice, bonds: bondlib.BondSet) -> None:
+    """:class:`CaseError` naming ``precrack.I`` for a pre-crack that removes no bond.
+
+    A pre-crack counts as cutting when some node within one horizon of its
+    segment lost a bond to the cuts (exact for pre-cracks more than two
+    horizons apart, which is how notches are used).
+    """
+    if not case.precrack:
+        return
+    x, y = lattice.coordinates
+    touched = bonds.precrack_cut.any(axis=0)
+    xs, ys = x[touched], y[touched]
+    for i, pc in enumerate(case.precrack):
+        (ax, ay), (bx, by) = pc.start, pc.end
+        vx, vy = bx - ax, by - ay
+        t = np.clip(((xs - ax) * vx + (ys - ay) * vy) / (vx * vx + vy * vy), 0.0, 1.0)
+        near = np.hypot(xs - (ax + t * vx), ys - (ay + t * vy)) <= lattice.stencil.horizon
+        if not near.any():
+            raise CaseError(f"precrack.{i}: the segment {pc.start} -> {pc.end} (m) crosses no bond between "
+                            f"nodes (grid spacing dx = {lattice.dx:.6g} m); make it cross the plate's bonds, "
+                            "e.g. longer than dx")
+
+
 def build_model(case: Case) -> Model:
-    """Discretise ``case``: grid, grains, bonds, loads."""
+    """Discretise ``case``: grid, grains, bonds, loads.
+
+    Refuses (:class:`CaseError`) before allocating when the estimated memory
+    exceeds what the machine has available, and after cutting when a
+    pre-crack removes no bond.
+    """
+    from .jit_time import jit_seconds, start_recording
+    from .memory import check_memory
+
+    check_memory(case)
+    start_recording()
+    t_build = time.perf_counter()
     p, g, m = case.plate, case.grid, case.material
     lattice = make_lattice(p.lx, p.ly, g.nx, g.ny, case.horizon, p.thickness, required_layers(case), g.partial_volume,
                            cutouts=cutout_shapes(case))
@@ -185,6 +224,8 @@ def build_model(case: Case) -> Model:
     loads = build_loads(case, lattice)
     segments = [(tuple(pc.start), tuple(pc.end)) for pc in case.precrack]
     bonds = bondlib.build_bonds(lattice, law, segments, loads.no_fail)
+    check_precracks_cut(case, lattice, bonds)
     contact = build_contact(case, lattice, bondlib.stable_time_step(lattice, bonds, m.density), m.density)
     return Model(contact=contact, case=case, lattice=lattice, bonds=bonds, loads=loads, density=m.density,
-                 polycrystal=polycrystal, grain=grain, grain_direction=grain_direction, constants=constants)
+                 polycrystal=polycrystal, grain=grain, grain_direction=grain_direction, constants=constants,
+                 build_seconds=time.perf_counter() - t_build, build_compile_seconds=jit_seconds(t_build))

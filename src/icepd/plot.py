@@ -150,6 +150,14 @@ def plot_arrays(data: dict, out: Path, lx: float, ly: float, title: str = "") ->
     return paths
 
 
+def _legend_or_note(ax, note: str) -> None:
+    """A legend when the panel has labelled lines, else ``note`` in its middle (no empty legend)."""
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend()
+    else:
+        ax.text(0.5, 0.5, note, transform=ax.transAxes, ha="center", va="center", color="0.4")
+
+
 def plot_fracture_history(hist: dict, path: Path) -> Path:
     """Broken bonds by class, reaction forces and crack extension over time."""
     plt = _plt()
@@ -166,13 +174,13 @@ def plot_fracture_history(hist: dict, path: Path) -> Path:
         ax.plot(t, hist[key], label=key.replace("reaction_", "").replace("_", " "))
     ax.set_ylabel("force on the layer (N)")
     ax.set_title("reaction forces")
-    ax.legend()
+    _legend_or_note(ax, "no fixed or moving layers")
     ax = axes[2]
     for key in sorted(k for k in hist if k.startswith("crack_extension_")):
         ax.plot(t, np.asarray(hist[key]) * 1e3, label=f"notch {key.rsplit('_', 1)[1]}")
     ax.set_ylabel("crack extension (mm)")
     ax.set_title("crack extension from each notch tip")
-    ax.legend()
+    _legend_or_note(ax, "no pre-cracks")
     for ax in axes:
         ax.set_xlabel("time (µs)")
     fig.savefig(path, dpi=120)

@@ -12,6 +12,7 @@ import numpy as np
 from . import checkpoint
 from .bonds import damage
 from .case import Case, CaseError
+from .jit_time import jit_seconds, start_recording
 from .metrics import FractureObserver, fracture_measures
 from .model import Model, build_model
 from .result import Result, node_arrays
@@ -92,8 +93,17 @@ def run(case: Case, out: str | Path | None = None, *, quiet: bool = True, observ
     SIGTERM / SIGINT stop it after the current step with a checkpoint, raising
     :class:`icepd.checkpoint.Interrupted`.  ``resume=True`` continues from the
     checkpoint of ``out`` (same case); the checkpoint is removed once ``out`` is written.
+
+    The summary's ``compile_seconds`` is the wall time numba spent compiling
+    kernels, or loading them from its cache, during this call and while
+    building ``model`` when one is passed in; ``solver_seconds`` and
+    ``bond_updates_per_second`` count the solver's own work only.
     """
+    start_recording()
     t0 = time.perf_counter()
+    # a model built by the caller: its build (and compile) time counts as this run's
+    built_before = ((getattr(model, "build_seconds", 0.0), getattr(model, "build_compile_seconds", 0.0))
+                    if model is not None else (0.0, 0.0))
     model = model or build_model(case)
     s = case.solver
     linear = s.kinematics == "linear"
@@ -126,8 +136,13 @@ def run(case: Case, out: str | Path | None = None, *, quiet: bool = True, observ
         v, history, snapshots = np.zeros_like(res.u), res.history, []
         summary.update(converged=res.converged, iterations=res.iterations, residual=res.residual,
                        tolerance=s.tolerance)
-    summary["solver_seconds"] = res.wall_seconds
-    summary["bond_updates_per_second"] = res.bond_updates_per_second
+    solve_end = time.perf_counter()
+    # the solver's loop began wall_seconds before it returned; compiles inside it are not solver work
+    in_solver = jit_seconds(solve_end - res.wall_seconds, solve_end)
+    work = max(res.wall_seconds - in_solver, 1e-12)
+    summary["solver_seconds"] = work
+    summary["bond_updates_per_second"] = res.bond_updates_per_second * res.wall_seconds / work
+    summary["compile_seconds"] = built_before[1] + jit_seconds(t0, solve_end)
     lat = model.lattice
     iy, ix = np.nonzero(lat.exists)
     grain = node_arrays(model, model.grain) if model.polycrystal is not None else None
@@ -139,7 +154,7 @@ def run(case: Case, out: str | Path | None = None, *, quiet: bool = True, observ
                     region=node_arrays(model, lat.region).astype(np.int8),
                     grid_index=np.column_stack([iy, ix]).astype(np.int32), grain=grain,
                     history=history, summary=summary, snapshots=snapshots)
-    summary["wall_seconds"] = time.perf_counter() - t0
+    summary["wall_seconds"] = built_before[0] + time.perf_counter() - t0
     if out is not None:
         from .io import write_run
 

@@ -90,13 +90,10 @@ def _toml(v) -> str:
 
 def load_sweep(path: str | Path) -> SweepSpec:
     """Read and check a sweep file; raises :class:`CaseError` naming the key."""
+    from .case_files import read_toml_file
+
     path = Path(path)
-    if not path.is_file():
-        raise CaseError(f"{path}: sweep file not found")
-    try:
-        data = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise CaseError(f"{path}: not valid TOML: {exc}") from None
+    data = read_toml_file(path, "sweep file")
     allowed = {"case", "out", "parameters", "follow", "set", "montage", "description"}
     unknown = sorted(set(data) - allowed)
     if unknown:
@@ -106,7 +103,12 @@ def load_sweep(path: str | Path) -> SweepSpec:
     case = (path.parent / data["case"]).resolve()
     if not case.is_file():
         raise CaseError(f"case: {case} not found")
+    if not isinstance(data.get("out", ""), str):
+        raise CaseError(f"out: expected a directory name (string), got {data['out']!r}")
     out = (path.parent / data.get("out", f"runs/{path.stem}")).resolve()
+    for table in ("parameters", "follow", "set", "montage"):
+        if table in data and not isinstance(data[table], dict):
+            raise CaseError(f"{table}: expected a table ([{table}]), got {data[table]!r}")
     params = data.get("parameters", {})
     if not isinstance(params, dict) or not params:
         raise CaseError("parameters: a table of KEY = [values, ...] with at least one key")
@@ -115,7 +117,7 @@ def load_sweep(path: str | Path) -> SweepSpec:
             raise CaseError(f"parameters.{key}: expected a non-empty list of values")
     follow = data.get("follow", {})
     for key, src in follow.items():
-        if src not in params:
+        if not isinstance(src, str) or src not in params:
             raise CaseError(f"follow.{key}: {src!r} is not a swept parameter")
     montage = data.get("montage")
     if montage is not None:
@@ -123,6 +125,20 @@ def load_sweep(path: str | Path) -> SweepSpec:
             if montage.get(axis) not in params:
                 raise CaseError(f"montage.{axis}: must name a swept parameter ({', '.join(params)})")
     return SweepSpec(case=case, out=out, parameters=params, follow=follow, fixed=data.get("set", {}), montage=montage)
+
+
+def check_runs(spec: SweepSpec) -> None:
+    """Validate every run's case (:class:`CaseError` naming the key and the run).
+
+    ``icepd sweep`` calls this before starting, so a bad swept value stops the
+    sweep at once; :func:`run_sweep` itself still isolates a failing run."""
+    from .case import load_case
+
+    for r in spec.runs():
+        try:
+            load_case(spec.case, r["overrides"])
+        except CaseError as exc:
+            raise CaseError(f"{exc} (sweep run {r['name']})") from None
 
 
 def run_one(case_path: str, overrides: list[str], run_dir: str, threads: int | None = None) -> dict:
