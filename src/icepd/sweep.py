@@ -36,7 +36,6 @@ import io as _io
 import itertools
 import math
 import os
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
