@@ -408,3 +408,29 @@ def test_region_round_trips_through_the_resolved_case():
         p.write_text(case.to_toml())
         again = load_case(p)
     assert again.bc == case.bc and again.cutout == case.cutout
+
+
+def test_edge_whose_layers_are_all_cut_away_is_an_error():
+    """A cut-out over a whole edge and its virtual layers leaves the edge condition no node."""
+    bcs = [{"type": "fixed", "edge": "left", "components": ["x"]}, BASE["bc"][1]]
+    strip = {"shape": "rectangle", "xmin": -1.0, "xmax": 0.1 * L, "ymin": -1.0, "ymax": 1.0}
+    with pytest.raises(CaseError, match=r"bc\.0\.edge: selects no node of the plate"):
+        build_model(case_with(bc=bcs, cutout=[strip]))
+
+
+def test_setup_plot_draws_cutouts_and_regions(tmp_path):
+    pytest.importorskip("matplotlib")
+    from icepd.plot import plot_setup
+
+    bcs = [{"type": "fixed", "region": {"disc": [0.1 * L, 0.0, 0.1 * L]}, "components": ["y"], "name": "support"},
+           {"type": "force", "region": {"box": [0.4 * L, 0.6 * L, 0.9 * L, L]}, "component": "y", "value": -1.0}]
+    model = build_model(case_with(bc=bcs, cutout=[CIRCLE]))
+    path = plot_setup(model, tmp_path / "setup.png")
+    assert path.stat().st_size > 10_000
+
+
+def test_fem_validation_refuses_cutouts():
+    from icepd.validate import check_case
+
+    with pytest.raises(CaseError, match=r"^cutout: validation against FEM"):
+        check_case(case_with(cutout=[CIRCLE]))

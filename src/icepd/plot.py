@@ -249,6 +249,35 @@ def plot_run_dir(run_dir: Path) -> list[Path]:
     return plot_arrays(data, Path(run_dir), case["plate"]["lx"], case["plate"]["ly"], title=case.get("name", ""))
 
 
+def draw_shapes(ax, model) -> list:
+    """Outline the cut-outs (solid) and the regions of conditions (dashed, labelled
+    with the condition's name) on a set-up plot in mm; returns legend handles."""
+    from matplotlib.lines import Line2D
+
+    from .geometry import cutout_shapes, region_outline
+
+    handles, limits = [], (ax.get_xlim(), ax.get_ylim())
+    for shape in cutout_shapes(model.case):
+        xy = shape.outline() * 1e3
+        ax.plot(xy[:, 0], xy[:, 1], color="#2ca02c", lw=1.2)
+    if model.case.cutout:
+        handles.append(Line2D([], [], color="#2ca02c", lw=1.2, label="cut-out"))
+    for cond, bc in zip(model.loads.conditions, model.case.bc):
+        if bc.region is None:
+            continue
+        xy = region_outline(bc.region) * 1e3
+        ax.plot(xy[:, 0], xy[:, 1], color="k", lw=0.8, ls="--")
+        centre = (xy[:-1, 0].mean(), xy[:-1, 1].mean())
+        up = centre[1] < 0.5e3 * model.case.plate.ly  # label on the side towards the plate's middle
+        ax.annotate(cond.name, centre, textcoords="offset points", xytext=(0, 9 if up else -9), ha="center",
+                    va="bottom" if up else "top", fontsize=7)
+    if any(bc.region is not None for bc in model.case.bc):
+        handles.append(Line2D([], [], color="k", lw=0.8, ls="--", label="condition region"))
+    ax.set_xlim(*limits[0])  # shapes reaching past the plate do not widen the view
+    ax.set_ylim(*limits[1])
+    return handles
+
+
 def plot_setup(model, path: Path) -> Path:
     """The set-up as in the paper's Figs 3 and 12: plate, virtual layers,
     loaded and fixed regions, notches and grains."""
@@ -260,11 +289,11 @@ def plot_setup(model, path: Path) -> Path:
     codes = np.full(lat.shape, np.nan)
     codes[lat.real] = 0
     codes[loads.held.any(axis=0) & lat.exists] = 1
-    codes[loads.driven.any(axis=0)] = 2
+    codes[(loads.driven | loads.displaced).any(axis=0)] = 2
     codes[(loads.body_force != 0).any(axis=0)] = 3
     codes[loads.no_fail & lat.real] = 4
     colors = ["#dfe9f3", "#555555", "#d62728", "#1f77b4", "#ff9f1c"]
-    labels = ["plate", "fixed", "prescribed velocity", "traction (body force)", "no-fail zone"]
+    labels = ["plate", "fixed", "prescribed velocity or displacement", "traction or force (body force)", "no-fail zone"]
     x, y = lat.coordinates
     dx = lat.dx
     extent = [(x.min() - dx / 2) * 1e3, (x.max() + dx / 2) * 1e3, (y.min() - dx / 2) * 1e3, (y.max() + dx / 2) * 1e3]
@@ -277,6 +306,7 @@ def plot_setup(model, path: Path) -> Path:
     handles = [Patch(color=c, label=lab) for c, lab in zip(colors, labels)]
     if model.case.precrack:
         handles.append(Patch(color="m", label="pre-crack"))
+    handles += draw_shapes(ax, model)
     if model.contact is not None:  # the rigid indenters at t = 0
         from .plot_contact import OUTLINE, draw_indenters
 

@@ -28,7 +28,7 @@ def info(case: Case, model: Model | None = None) -> dict:
         "name": case.name,
         "kind": case.solver.kind,
         "nodes": model.nodes,
-        "real_nodes": case.grid.nx * case.grid.ny,
+        "real_nodes": int(np.count_nonzero(model.lattice.real)),  # less the nodes inside cut-outs
         "grid": [ny, nx],
         "bonds": model.bonds.count,
         "bonds_per_interior_node": model.lattice.stencil.size,
