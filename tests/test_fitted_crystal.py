@@ -203,11 +203,12 @@ def test_grain_boundary_bonds_get_the_harmonic_combination():
         expected = 2 * table[0, d] * table[1, d] / (table[0, d] + table[1, d])
         assert np.allclose(b.c_table[b.code[k][mask]], expected, rtol=1e-14)
     assert seen >= 10  # every offset with di > 0 crosses the vertical boundary
-    # interior bonds carry their grain's own constant
+    # interior bonds carry their grain's own constant (nodes with a full family, 3 dx from the edges)
+    assert model.grain[6, 5] == 0 and model.grain[6, 18] == 1
     for k in range(st.size):
-        assert b.kind_table[b.code[k, 6, 2]] == KIND_TYPE1
-        assert b.c_table[b.code[k, 6, 2]] == table[0, dirs[k]]
-        assert b.c_table[b.code[k, 6, 21]] == table[1, dirs[k]]
+        assert b.kind_table[b.code[k, 6, 5]] == KIND_TYPE1 and b.kind_table[b.code[k, 6, 18]] == KIND_TYPE1
+        assert b.c_table[b.code[k, 6, 5]] == table[0, dirs[k]]
+        assert b.c_table[b.code[k, 6, 18]] == table[1, dirs[k]]
 
 
 def test_grain_boundary_between_equal_orientations_keeps_the_grain_constant():
@@ -271,3 +272,24 @@ def test_dynamic_fracture_with_the_fitted_law_balances_energy(tmp_path):
         assert np.array_equal(f["grain_theta_snapped"][:], f["grain_theta"][:])  # exact angles
         assert f.attrs["crystal"] == "fitted" and f.attrs["fit_residual_max"] < 1e-8
         assert list(f.attrs["q_represented"]) == model.constants["q_represented"]
+
+
+def test_validate_reports_both_laws_against_real_ice():
+    """Single grain at 30 deg (off the lattice), 40 x 40: the fitted law is far closer to real ice than
+    the paper law (measured 9.8 % / 6.4 % against 51.9 % / 2.6 % in u_x / u_y), and the represented
+    material's own gap (the Cauchy relation) is the FEM floor measured in docs/validation.md (4.6 % in u_x)."""
+    pytest.importorskip("skfem")
+    from icepd.validate import validate
+
+    root = Path(__file__).resolve().parents[1]
+    case_ = icepd.load_case(root / "cases" / "single_grain.toml",
+                            ["grid.nx=40", "grid.ny=40", "material.crystal=fitted", "grains.theta_deg=30"])
+    r = validate(case_, None, figures=False, refinement=False)
+    ri = r["real_ice"]
+    assert ri["q"] == [12.624e9, 10.328e9, *material.gammon_q()[2:]]
+    assert set(ri["laws"]) == {"paper", "fitted"} and ri["other_law_pd"]["converged"]
+    fitted, paper = ri["laws"]["fitted"], ri["laws"]["paper"]
+    assert fitted["u_x"]["rel_l2"] < 0.11 and fitted["u_y"]["rel_l2"] < 0.07
+    assert paper["u_x"]["rel_l2"] > 4 * fitted["u_x"]["rel_l2"]
+    assert 0.04 < ri["represented_vs_real"]["u_x"]["rel_l2"] < 0.05
+    assert r["grains"]["max_snap_deg"] == 0.0 and r["grains"]["crystal"] == "fitted"

@@ -12,7 +12,17 @@ angle (``model.grain_theta_snapped``) of the grain holding the element
 centroid (``model.polycrystal.grain_of``).  The PD model uses snapped
 angles, so the FEM must too or the comparison measures snapping, not the
 bond model; for the validation cases (45 deg, +-45 deg) snapping changes
-nothing.  An isotropic case gets the isotropic Q of E with nu = 1/3.
+nothing.  With ``material.crystal = "fitted"`` the FEM material is the
+Cauchy tensor the fitted bonds represent (Q12 = Q66 = (Q12 + 2 Q66)/3 of
+the given Q) at the grains' exact angles.  An isotropic case gets the
+isotropic Q of E with nu = 1/3.
+
+Real ice (:func:`compare_real_ice`, on by default for ice cases): one more
+FEM with the full, unconstrained Q of real ice (:func:`real_ice_q`; Gammon
+et al. 1983 unless the fitted law is given Q12, Q66) at the grains' exact
+angles, against which both crystal laws are measured, the case's own law
+and the other one (solved again on the same grid and grains); reported as
+``real_ice`` in ``validation.json``.
 
 The default FEM mesh has one biquadratic element per PD cell (``h = dx``),
 aligned with the cells, so each element centroid *is* a PD node: FEM and PD
@@ -49,7 +59,8 @@ import numpy as np
 from . import material
 from .case import Case, CaseError
 
-__all__ = ["validate", "check_case", "fem_stiffness", "field_errors", "solve_cauchy_born"]
+__all__ = ["validate", "check_case", "fem_stiffness", "real_ice_q", "real_ice_stiffness", "compare_real_ice",
+           "field_errors", "solve_cauchy_born"]
 
 
 
@@ -264,13 +275,16 @@ def other_law_case(case: Case) -> Case:
 
 
 def compare_real_ice(case: Case, model, x: np.ndarray, u_pd: np.ndarray, u_fem: np.ndarray, traction: float,
-                     mesh_size: float, inner: np.ndarray, *, other_law: bool = True, quiet: bool = True) -> dict:
+                     mesh_size: float, inner: np.ndarray, *, other_law: bool = True, other_fem: bool = False,
+                     quiet: bool = True) -> dict:
     """Both crystal laws against one FEM of real ice (:func:`real_ice_stiffness`, exact angles).
 
     ``x`` (N, 2) real PD nodes (m), ``u_pd`` this case's PD and ``u_fem`` its
     represented-material FEM displacements there (m), ``inner`` (N,) the
     away-from-edges mask.  With ``other_law`` the case is also solved with
-    the other crystal law (same grid and grains).  Returns
+    the other crystal law (same grid and grains); with ``other_fem`` also the
+    FEM of the material the other law represents (``other_represented_vs_real``,
+    one more FEM solve).  Returns
     ``{"q": real Q, "seconds", "laws": {law: errors + away_from_edges},
     "represented_vs_real": errors of the represented-material FEM}``; the
     last is the material's own gap (for the fitted law: the Cauchy relation;
@@ -289,6 +303,9 @@ def compare_real_ice(case: Case, model, x: np.ndarray, u_pd: np.ndarray, u_fem: 
         result = run(other, out=None, quiet=quiet, model=build_model(other), figures=False)
         solutions[other.material.crystal] = result.u[result.real]
         report["other_law_pd"] = {k: result.summary[k] for k in ("converged", "iterations", "solver_seconds")}
+        if other_fem:
+            u_other = _solve_fem(other, fem_stiffness(result.model), traction, mesh_size).sample(x)
+            report["other_represented_vs_real"] = field_errors(u_other, u_real)
     for law, u in solutions.items():
         report["laws"][law] = {**field_errors(u, u_real), "away_from_edges": field_errors(u[inner], u_real[inner])}
     return report
@@ -296,7 +313,7 @@ def compare_real_ice(case: Case, model, x: np.ndarray, u_pd: np.ndarray, u_fem: 
 
 def validate(case: Case, out: str | Path | None, quiet: bool = True, *, fem_mesh_size: float | None = None,
              refinement: bool = True, figures: bool = True, cauchy_born: bool = False,
-             real_ice: bool = True) -> dict:
+             real_ice: bool = True, other_fem: bool = False) -> dict:
     """Compare the PD solution of ``case`` with FEM; write ``validation.json`` and figures to ``out``.
 
     ``fem_mesh_size``: FEM element size h (m), default the PD grid spacing
@@ -306,7 +323,8 @@ def validate(case: Case, out: str | Path | None, quiet: bool = True, *, fem_mesh
     linear case), reported as ``cauchy_born_fem``.  ``real_ice`` (ice cases): also
     solve an FEM of real ice (full Q, exact angles) and compare both crystal laws
     with it (:func:`compare_real_ice`, reported as ``real_ice``; one more FEM solve
-    and one more PD solve).  Returns the report written to ``validation.json``::
+    and one more PD solve; ``other_fem``: and the other law's represented-material
+    FEM).  Returns the report written to ``validation.json``::
 
         {"u_x": {"rel_l2", "max_abs_error", "max_abs_fem"}, "u_y": {...},
          "nodes": real nodes compared, "kinematics": "linear" | "nonlinear",
@@ -358,7 +376,8 @@ def validate(case: Case, out: str | Path | None, quiet: bool = True, *, fem_mesh
         }
     report["fem"] = fem
     if real_ice and model.polycrystal is not None:
-        report["real_ice"] = compare_real_ice(case, model, x, u_pd, u_fem, traction, h, inner, quiet=quiet)
+        report["real_ice"] = compare_real_ice(case, model, x, u_pd, u_fem, traction, h, inner, other_fem=other_fem,
+                                              quiet=quiet)
     u_cb = None
     if cauchy_born:
         t0 = time.perf_counter()
