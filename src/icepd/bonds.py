@@ -107,14 +107,34 @@ def type2_constants(lattice: Lattice, q11: float, q22: float) -> np.ndarray:
     return out
 
 
-def neighbour_values(lattice: Lattice, node_values: np.ndarray, fill=0) -> np.ndarray:
-    """(K, NY, NX): the value of ``node_values`` (NY, NX) at each bond's far end."""
+def neighbour_value(lattice: Lattice, node_values: np.ndarray, k: int, fill=0) -> np.ndarray:
+    """(NY, NX): the value of ``node_values`` (NY, NX) at the far end of each node's
+    bond along stencil offset ``k`` (``fill`` where the far end is off the grid)."""
     st = lattice.stencil
-    out = np.full((st.size,) + lattice.shape, fill, dtype=node_values.dtype)
-    for k in range(st.size):
-        src, nb = neighbour_view(node_values, int(st.di[k]), int(st.dj[k]))
-        out[k][src] = nb
+    out = np.full(lattice.shape, fill, dtype=node_values.dtype)
+    src, nb = neighbour_view(node_values, int(st.di[k]), int(st.dj[k]))
+    out[src] = nb
     return out
+
+
+def neighbour_values(lattice: Lattice, node_values: np.ndarray, fill=0) -> np.ndarray:
+    """(K, NY, NX): the value of ``node_values`` (NY, NX) at each bond's far end
+    (all offsets at once; the model build works offset by offset instead)."""
+    return np.stack([neighbour_value(lattice, node_values, k, fill) for k in range(lattice.stencil.size)])
+
+
+def primary_offsets(stencil) -> list[int]:
+    """The offsets ``k`` whose opposite has a higher index: the copy of a bond that
+    :meth:`~icepd.lattice.Stencil.mirror` keeps (the other copy takes its value)."""
+    return [k for k in range(stencil.size) if int(stencil.opposite[k]) > k]
+
+
+def mirror_offset(stencil, per_bond: np.ndarray, k: int) -> None:
+    """Copy offset ``k``'s values of the (K, NY, NX) array ``per_bond`` to the other copy
+    of each bond (offset ``opposite[k]`` at the far node), in place; what
+    :meth:`~icepd.lattice.Stencil.mirror` does for one offset."""
+    src, twin = neighbour_view(per_bond[int(stencil.opposite[k])], int(stencil.di[k]), int(stencil.dj[k]))
+    twin[...] = per_bond[k][src]
 
 
 def precrack_cuts(lattice: Lattice, segments) -> np.ndarray:
@@ -128,36 +148,57 @@ def precrack_cuts(lattice: Lattice, segments) -> np.ndarray:
     as if the crack ran an infinitesimal distance to the left of the column.
     The crack is a closed segment: a bond passing through its end point (to
     within ``TIP_TOLERANCE`` of its length, against round-off) is cut.
-    Each bond is decided once and mirrored, so both copies agree.
+    Each bond is decided once (offsets :func:`primary_offsets`) and mirrored,
+    so both copies agree.  Only nodes within a horizon of the crack's
+    bounding box are tested (a bond is at most a horizon long), one offset
+    at a time, so no per-bond temporaries are made.
     """
     st = lattice.stencil
     x, y = lattice.coordinates
-    # far-end coordinates taken from the grid itself (not x + di dx), so a node
-    # lying exactly on the crack line is on it whichever end of a bond it is
-    xb_all, yb_all = neighbour_values(lattice, x, np.nan), neighbour_values(lattice, y, np.nan)
+    ny, nx = lattice.shape
     cut = np.zeros((st.size,) + lattice.shape, dtype=bool)
+    reach = st.horizon + 2.0 * lattice.dx
+    boxes = []
     for p, q in segments:
         if q[1] > p[1] or (q[1] == p[1] and q[0] < p[0]):
             p, q = q, p  # orient p->q downwards (or along +x): its left side is then +x (or +y)
-        px, py = p
-        tx, ty = q[0] - px, q[1] - py
-        da = tx * (y - py) - ty * (x - px)
-        for k in range(st.size):
-            bx, by = st.di[k] * lattice.dx, st.dj[k] * lattice.dx  # bond vector b - a
+        cols = np.flatnonzero((x[0] >= min(p[0], q[0]) - reach) & (x[0] <= max(p[0], q[0]) + reach))
+        rows = np.flatnonzero((y[:, 0] >= min(p[1], q[1]) - reach) & (y[:, 0] <= max(p[1], q[1]) + reach))
+        if len(cols) and len(rows):
+            boxes.append((p, q, (slice(rows[0], rows[-1] + 1), slice(cols[0], cols[-1] + 1))))
+    for k in primary_offsets(st):
+        if not boxes:
+            break
+        # far-end coordinates taken from the grid itself (not x + di dx), so a node
+        # lying exactly on the crack line is on it whichever end of a bond it is
+        xb_all, yb_all = neighbour_value(lattice, x, k, np.nan), neighbour_value(lattice, y, k, np.nan)
+        bx, by = st.di[k] * lattice.dx, st.dj[k] * lattice.dx  # bond vector b - a
+        for (px, py), q, box in boxes:
+            tx, ty = q[0] - px, q[1] - py
             denom = tx * by - ty * bx
             if denom == 0.0:
                 continue  # bond parallel to the crack never crosses it
+            xa, ya, xb, yb = x[box], y[box], xb_all[box], yb_all[box]
+            da = tx * (ya - py) - ty * (xa - px)
             with np.errstate(invalid="ignore"):
-                db = tx * (yb_all[k] - py) - ty * (xb_all[k] - px)
+                db = tx * (yb - py) - ty * (xb - px)
                 crosses = (da >= 0) != (db >= 0)
-                t = ((x - px) * by - (y - py) * bx) / denom
-                cut[k] |= crosses & (t >= -TIP_TOLERANCE) & (t <= 1.0 + TIP_TOLERANCE) & np.isfinite(db)
-    return lattice.stencil.mirror(cut) & lattice.bond_exists
+                t = ((xa - px) * by - (ya - py) * bx) / denom
+                cut[k][box] |= crosses & (t >= -TIP_TOLERANCE) & (t <= 1.0 + TIP_TOLERANCE) & np.isfinite(db)
+    for k in primary_offsets(st):
+        mirror_offset(st, cut, k)
+    cut &= lattice.bond_exists
+    return cut
+
+
+def region_bond(lattice: Lattice, node_mask: np.ndarray, k: int) -> np.ndarray:
+    """(NY, NX) bool: the bonds along offset ``k`` with at least one end in ``node_mask``."""
+    return node_mask | neighbour_value(lattice, node_mask, k, fill=False)
 
 
 def region_bonds(lattice: Lattice, node_mask: np.ndarray) -> np.ndarray:
     """(K, NY, NX) bool: bonds with at least one end in ``node_mask``."""
-    return node_mask[None, :, :] | neighbour_values(lattice, node_mask, fill=False)
+    return np.stack([region_bond(lattice, node_mask, k) for k in range(lattice.stencil.size)])
 
 
 @dataclass(frozen=True)
@@ -202,38 +243,92 @@ def fitted_offset_bonds(c_by_grain_direction: np.ndarray, d: int, g_i: np.ndarra
     return c, s0, kind
 
 
-def assign_bonds(lattice: Lattice, law: BondLaw, cut: np.ndarray, no_fail: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Per-bond (c, s0, kind), each (K, NY, NX), from the bond law (Eqs 9, 13-17, 8;
-    or the fitted law, :func:`fitted_offset_bonds`).
+def offset_bonds(lattice: Lattice, law: BondLaw, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(c, s0, kind), each (NY, NX), of the bonds along stencil offset ``k`` from the bond
+    law (Eqs 9, 13-17, 8; or the fitted law, :func:`fitted_offset_bonds`), before
+    existence, pre-cracks and no-fail zones are applied.
 
-    Bonds that do not exist or are cut get kind 0 and c = 0.
+    For a polycrystal this is the copy of each bond seen from its near end;
+    the build keeps the copies of :func:`primary_offsets` and mirrors them.
     """
-    shape = (lattice.stencil.size,) + lattice.shape
-    c = np.full(shape, law.c1)
-    s0 = np.full(shape, law.s0_interior)
-    kind = np.full(shape, KIND_TYPE1, dtype=np.int8)
-    if law.grain is not None and law.c_by_grain_direction is not None:
-        dirs = direction_index(lattice)
-        g_j = neighbour_values(lattice, law.grain, fill=-1)
-        for k in range(lattice.stencil.size):
-            c[k], s0[k], kind[k] = fitted_offset_bonds(law.c_by_grain_direction, int(dirs[k]), law.grain, g_j[k],
-                                                       law.s0_interior, law.s0_grain_boundary)
-        c, s0, kind = (lattice.stencil.mirror(a) for a in (c, s0, kind))
-    elif law.grain is not None:
-        dirs = direction_index(lattice)[:, None, None]
-        g_i = np.broadcast_to(law.grain, shape)
-        g_j = neighbour_values(lattice, law.grain, fill=-1)
-        c2 = law.c2_by_direction[dirs]
-        match_i = law.grain_direction[g_i] == dirs
-        match_j = (law.grain_direction[np.maximum(g_j, 0)] == dirs) & (g_j >= 0)
-        interior = g_i == g_j
-        c = np.where(interior, law.c1 + np.where(match_i, c2, 0.0), law.c1 + material.grain_boundary_c2eq(law.c1, c2, c2, match_i, match_j))
-        kind = np.where(interior, np.where(match_i, KIND_TYPE2, KIND_TYPE1), KIND_GRAIN_BOUNDARY).astype(np.int8)
-        s0 = np.where(interior, law.s0_interior, law.s0_grain_boundary)
-        c, s0, kind = (lattice.stencil.mirror(a) for a in (c, s0, kind))
+    shape = lattice.shape
+    if law.grain is None:
+        return np.full(shape, law.c1), np.full(shape, law.s0_interior), np.full(shape, KIND_TYPE1, dtype=np.int8)
+    d = int(direction_index(lattice)[k])
+    g_i = law.grain
+    g_j = neighbour_value(lattice, law.grain, k, fill=-1)
+    if law.c_by_grain_direction is not None:
+        return fitted_offset_bonds(law.c_by_grain_direction, d, g_i, g_j, law.s0_interior, law.s0_grain_boundary)
+    c2 = law.c2_by_direction[d]
+    match_i = law.grain_direction[g_i] == d
+    match_j = (law.grain_direction[np.maximum(g_j, 0)] == d) & (g_j >= 0)
+    interior = g_i == g_j
+    c = np.where(interior, law.c1 + np.where(match_i, c2, 0.0),
+                 law.c1 + material.grain_boundary_c2eq(law.c1, c2, c2, match_i, match_j))
+    kind = np.where(interior, np.where(match_i, KIND_TYPE2, KIND_TYPE1), KIND_GRAIN_BOUNDARY).astype(np.int8)
+    s0 = np.where(interior, law.s0_interior, law.s0_grain_boundary)
+    return c, s0, kind
+
+
+def assign_bonds(lattice: Lattice, law: BondLaw, cut: np.ndarray, no_fail: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per-bond (c, s0, kind), each (K, NY, NX), from the bond law (:func:`offset_bonds`,
+    mirrored); ``no_fail`` (K, NY, NX) bonds get s0 = inf.  Bonds that do not exist or
+    are cut get kind 0 and c = 0.
+
+    All bonds at once, as float64 arrays (16 bytes a bond and temporaries):
+    for analysis and tests; :func:`build_bonds` goes offset by offset instead.
+    """
+    st = lattice.stencil
+    parts = [offset_bonds(lattice, law, k) for k in range(st.size)]
+    c, s0, kind = (np.stack([p[i] for p in parts]) for i in range(3))
+    if law.grain is not None:
+        c, s0, kind = (st.mirror(a) for a in (c, s0, kind))
     s0 = np.where(no_fail, np.inf, s0)
     alive = lattice.bond_exists & ~cut
     return np.where(alive, c, 0.0), np.where(alive, s0, np.inf), np.where(alive, kind, KIND_NONE).astype(np.int8)
+
+
+class ClassTable:
+    """The distinct (c, s0, kind) bond classes met so far, numbered 1, 2, ... in the
+    order first seen (0: no bond); :meth:`tables` renumbers them in lexicographic
+    order of (c, s0, kind), the numbering of the codes."""
+
+    def __init__(self):
+        self.index: dict = {}
+
+    def add(self, c: np.ndarray, s0: np.ndarray, kind: np.ndarray, alive: np.ndarray, seen: np.ndarray) -> np.ndarray:
+        """Provisional class numbers (any shape, as ``c``) of the ``alive`` bonds, 0 elsewhere.
+
+        ``seen``: int64 scratch with ``c.size`` entries."""
+        from .kernels.bond_state import first_seen_classes
+
+        flat = seen[: c.size]
+        c_vals, s_vals, k_vals = first_seen_classes(np.ascontiguousarray(c, dtype=np.float64).ravel(),
+                                                    np.ascontiguousarray(s0, dtype=np.float64).ravel(),
+                                                    np.ascontiguousarray(kind, dtype=np.int8).ravel(),
+                                                    np.ascontiguousarray(alive).ravel(), flat)
+        local = np.zeros(len(c_vals) + 1, dtype=np.int64)  # flat == -1 (not alive) reads the last entry: 0
+        for i, key in enumerate(zip(c_vals.tolist(), s_vals.tolist(), k_vals.tolist())):
+            local[i] = self.index.setdefault(key, len(self.index) + 1)
+        if len(self.index) >= 65536:
+            raise ValueError(f"too many distinct bond classes ({len(self.index) + 1})")
+        return local[flat].reshape(c.shape)
+
+    def tables(self):
+        """(rank, c_table, s0_table, kind_table, code dtype): ``rank[provisional]`` is the code."""
+        keys = list(self.index)
+        c_vals = np.array([k[0] for k in keys], dtype=np.float64)
+        s_vals = np.array([k[1] for k in keys], dtype=np.float64)
+        k_vals = np.array([k[2] for k in keys], dtype=np.int64)
+        order = np.lexsort((k_vals, s_vals, c_vals))
+        n_classes = len(keys) + 1
+        dtype = np.uint8 if n_classes <= 256 else np.uint16
+        rank = np.zeros(n_classes, dtype=dtype)
+        rank[1 + order] = np.arange(1, n_classes)
+        c_table = np.concatenate([[0.0], c_vals[order]])
+        s0_table = np.concatenate([[np.inf], s_vals[order]])
+        kind_table = np.concatenate([[KIND_NONE], k_vals[order]]).astype(np.int8)
+        return rank, c_table, s0_table, kind_table, dtype
 
 
 def compress(c: np.ndarray, s0: np.ndarray, kind: np.ndarray, geometric: np.ndarray, cut: np.ndarray) -> BondSet:
@@ -241,38 +336,47 @@ def compress(c: np.ndarray, s0: np.ndarray, kind: np.ndarray, geometric: np.ndar
 
     Classes are numbered 1, 2, ... in lexicographic order of (c, s0, kind).
     """
-    from .kernels.bond_state import first_seen_classes
-
-    alive = kind != KIND_NONE
-    seen = np.empty(c.size, dtype=np.int64)
-    c_vals, s_vals, k_vals = first_seen_classes(np.ascontiguousarray(c, dtype=np.float64).ravel(),
-                                                np.ascontiguousarray(s0, dtype=np.float64).ravel(),
-                                                np.ascontiguousarray(kind, dtype=np.int8).ravel(),
-                                                np.ascontiguousarray(alive).ravel(), seen)
-    order = np.lexsort((k_vals, s_vals, c_vals))
-    table = np.column_stack([c_vals[order], s_vals[order], k_vals[order].astype(float)])
-    rank = np.empty(len(order) + 1, dtype=np.int64)
-    rank[order] = np.arange(1, len(order) + 1)
-    rank[-1] = 0  # seen == -1: no bond
-    n_classes = len(table) + 1
-    dtype = np.uint8 if n_classes <= 256 else np.uint16
-    if n_classes > 65536:
-        raise ValueError(f"too many distinct bond classes ({n_classes})")
-    code = rank.astype(dtype)[seen].reshape(c.shape)
-    c_table = np.concatenate([[0.0], table[:, 0]])
-    s0_table = np.concatenate([[np.inf], table[:, 1]])
-    kind_table = np.concatenate([[KIND_NONE], table[:, 2]]).astype(np.int8)
+    classes = ClassTable()
+    provisional = classes.add(c, s0, kind, kind != KIND_NONE, np.empty(c.size, dtype=np.int64))
+    rank, c_table, s0_table, kind_table, _ = classes.tables()
+    code = rank[provisional]
     return BondSet(code=code, initial_code=code.copy(), geometric=geometric, precrack_cut=cut,
                    c_table=c_table, s0_table=s0_table, kind_table=kind_table)
 
 
 def build_bonds(lattice: Lattice, law: BondLaw, precracks=(), no_fail_nodes: np.ndarray | None = None) -> BondSet:
     """Bonds of a lattice: constants from ``law``, pre-crack segments removed,
-    bonds touching ``no_fail_nodes`` (NY, NX) made unbreakable."""
-    cut = precrack_cuts(lattice, precracks) if precracks else np.zeros((lattice.stencil.size,) + lattice.shape, dtype=bool)
-    no_fail = region_bonds(lattice, no_fail_nodes) if no_fail_nodes is not None else np.zeros_like(cut)
-    c, s0, kind = assign_bonds(lattice, law, cut, no_fail)
-    return compress(c, s0, kind, geometric=lattice.bond_exists, cut=cut)
+    bonds touching ``no_fail_nodes`` (NY, NX) made unbreakable.
+
+    Built one offset at a time (the copies of :func:`primary_offsets`, then
+    mirrored), so the per-bond arrays made are the final ones: the codes
+    (1 byte a bond, 2 with more than 255 classes), the initial codes, the
+    geometric bonds and the pre-crack cuts (1 byte each), plus a 2-byte
+    provisional class number per bond pair while the classes are collected.
+    The codes are those of :func:`compress` on :func:`assign_bonds`'s arrays.
+    """
+    st = lattice.stencil
+    shape = (st.size,) + lattice.shape
+    geometric = lattice.bond_exists
+    cut = precrack_cuts(lattice, precracks) if precracks else np.zeros(shape, dtype=bool)
+    primary = primary_offsets(st)
+    classes = ClassTable()
+    seen = np.empty(lattice.shape[0] * lattice.shape[1], dtype=np.int64)
+    provisional = np.empty((len(primary),) + lattice.shape, dtype=np.uint16)
+    for p, k in enumerate(primary):
+        c, s0, kind = offset_bonds(lattice, law, k)
+        if no_fail_nodes is not None:
+            s0 = np.where(region_bond(lattice, no_fail_nodes, k), np.inf, s0)
+        provisional[p] = classes.add(c, s0, kind, geometric[k] & ~cut[k], seen)
+    del seen
+    rank, c_table, s0_table, kind_table, dtype = classes.tables()
+    code = np.zeros(shape, dtype=dtype)
+    for p, k in enumerate(primary):
+        np.take(rank, provisional[p], out=code[k])
+        mirror_offset(st, code, k)
+    del provisional
+    return BondSet(code=code, initial_code=code.copy(), geometric=geometric, precrack_cut=cut,
+                   c_table=c_table, s0_table=s0_table, kind_table=kind_table)
 
 
 def damage(lattice: Lattice, bonds: BondSet, code: np.ndarray | None = None) -> np.ndarray:
@@ -282,9 +386,12 @@ def damage(lattice: Lattice, bonds: BondSet, code: np.ndarray | None = None) -> 
     Nodes without bonds get 0.
     """
     code = bonds.code if code is None else code
-    w = lattice.stencil.weight[:, None, None]
-    total = np.sum(w * bonds.geometric, axis=0)
-    intact = np.sum(w * (code != 0), axis=0)
+    w = lattice.stencil.weight
+    total = np.zeros(lattice.shape)
+    intact = np.zeros(lattice.shape)
+    for k in range(lattice.stencil.size):  # offset by offset: no (K, NY, NX) float64 temporaries
+        total += w[k] * bonds.geometric[k]
+        intact += w[k] * (code[k] != 0)
     with np.errstate(invalid="ignore", divide="ignore"):
         phi = np.where(total > 0, 1.0 - intact / total, 0.0)
     return phi
@@ -293,7 +400,9 @@ def damage(lattice: Lattice, bonds: BondSet, code: np.ndarray | None = None) -> 
 def stable_time_step(lattice: Lattice, bonds: BondSet, density: float) -> float:
     """Silling-Askari bound ``dt < sqrt(2 rho / sum_j V_j c_ij / |xi_ij|)`` (s), worst node."""
     st = lattice.stencil
-    c = bonds.c_table[bonds.initial_code]
-    stiffness = np.sum(c * (st.weight * lattice.volume / st.length)[:, None, None], axis=0)
+    factor = st.weight * lattice.volume / st.length
+    stiffness = np.zeros(lattice.shape)
+    for k in range(st.size):  # offset by offset: no (K, NY, NX) float64 temporaries
+        stiffness += bonds.c_table[bonds.initial_code[k]] * factor[k]
     worst = float(stiffness.max())
     return math.sqrt(2.0 * density / worst) if worst > 0 else math.inf

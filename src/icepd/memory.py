@@ -12,16 +12,29 @@ import os
 
 from .case import Case, CaseError
 
+PROCESS_BYTES = 220_000_000  # the interpreter, NumPy, SciPy, numba with its loaded kernels, h5py, meshio
 NODE_ARRAYS = 10  # (2, NY, NX) float64 node arrays of model and solver state (u, v, force, loads ...)
 BOND_ARRAYS = 2   # per-bond class codes: current and initial
+BOND_MASKS = 2    # per-bond one-byte masks: geometric bonds, pre-crack cuts
+VTU_NODE_BYTES = 240  # writing fields.vtu at the end of a run (meshio's points, quads and compressed copies)
 
 
-def estimate_bytes(shape: tuple[int, int], stencil_size: int, code_itemsize: int = 1) -> int:
-    """Bytes of model and solver state on a (NY, NX) grid (virtual layers included)
-    with ``stencil_size`` bonds per node: the bond codes plus the node arrays."""
+def estimate_bytes(shape: tuple[int, int], stencil_size: int, code_itemsize: int = 1, vtu: bool = True) -> int:
+    """Peak resident memory (bytes) of a run on a (NY, NX) grid (virtual layers
+    included) with ``stencil_size`` bonds per node: the process with its
+    libraries, the per-bond arrays (codes and masks), the node arrays and,
+    with ``vtu``, what writing ``fields.vtu`` adds.
+
+    The constants are counted arrays except ``PROCESS_BYTES`` and
+    ``VTU_NODE_BYTES``, measured (``python benchmarks/memory.py``); against the
+    measured peak of the fracture case from 100^2 to 2000^2 nodes the estimate
+    is within 2% with fields.vtu and 10% without (README, Performance).  The
+    model build peaks below the solver (it builds the bonds offset by offset).
+    """
     ny, nx = shape
     nodes = int(ny) * int(nx)
-    return BOND_ARRAYS * stencil_size * nodes * code_itemsize + NODE_ARRAYS * 2 * nodes * 8
+    per_node = NODE_ARRAYS * 2 * 8 + (VTU_NODE_BYTES if vtu else 0)
+    return PROCESS_BYTES + (BOND_ARRAYS * code_itemsize + BOND_MASKS) * stencil_size * nodes + per_node * nodes
 
 
 def grid_shape(case: Case) -> tuple[int, int]:
@@ -37,7 +50,7 @@ def case_memory_bytes(case: Case) -> int:
     from .lattice import Stencil
 
     stencil = Stencil(case.dx, case.horizon, case.grid.partial_volume)
-    return estimate_bytes(grid_shape(case), stencil.size)
+    return estimate_bytes(grid_shape(case), stencil.size, vtu=case.output.vtu)
 
 
 def available_bytes() -> int | None:

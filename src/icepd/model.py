@@ -91,11 +91,13 @@ class Model:
         return bound
 
     def memory_bytes(self) -> int:
-        """Model and solver state: bond codes plus about ten (2, NY, NX) float64 node arrays
+        """Peak resident memory of a run of this model (bytes): the process, the per-bond
+        arrays, about ten (2, NY, NX) float64 node arrays, and writing fields.vtu
         (:func:`icepd.memory.estimate_bytes`, the formula the pre-run memory check uses)."""
         from .memory import estimate_bytes
 
-        return estimate_bytes(self.lattice.shape, self.lattice.stencil.size, self.bonds.code.itemsize)
+        return estimate_bytes(self.lattice.shape, self.lattice.stencil.size, self.bonds.code.itemsize,
+                              vtu=self.case.output.vtu)
 
 
 def polycrystal_for(case: Case) -> Polycrystal:
