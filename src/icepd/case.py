@@ -107,7 +107,7 @@ class GrainsSpec:
 
 @dataclass(frozen=True)
 class SolverSpec:
-    kind: str = _spec(kind=str, allowed=("static", "dynamic"))
+    kind: str = _spec(kind=str, allowed=("static", "dynamic", "quasistatic"))
     kinematics: str = _spec("nonlinear", kind=str, allowed=("linear", "nonlinear"))
     dt: float | None = _spec(None, kind=NUM, check=_positive, doc="time step (s); dynamic")
     steps: int | None = _spec(None, kind=int, check=lambda v: (v >= 1, "must be >= 1"))
@@ -126,6 +126,18 @@ class SolverSpec:
                                       "'Long runs: checkpoint and resume')")
     checkpoint_seconds: float = _spec(0.0, kind=NUM, check=_non_negative,
                                       doc="dynamic: write a restart file every S seconds of wall time (0: not by time)")
+    load_steps: int = _spec(50, kind=int, check=lambda v: (v >= 1, "must be >= 1"),
+                            doc="quasistatic: load steps to the final prescribed displacement (history samples)")
+    break_band: float = _spec(1e-3, kind=NUM, check=lambda v: (0 <= v < 0.5, "must be in [0, 0.5)"),
+                              doc="quasistatic: bonds within this relative band of the critical one break together")
+    max_solves: int = _spec(20000, kind=int, check=lambda v: (v >= 1, "must be >= 1"),
+                            doc="quasistatic: most linear solves in one load step (the run stops beyond)")
+    stop_force_fraction: float = _spec(0.01, kind=NUM, check=lambda v: (0 <= v < 1, "must be in [0, 1)"),
+                                       doc="quasistatic: stop once the force has fallen below this fraction of "
+                                           "its peak (complete failure)")
+    cascade: str = _spec("global", kind=str, allowed=("global", "local"),
+                         doc="quasistatic: re-equilibrate the rounds of a snap-back on the whole body or around "
+                             "the broken bonds (faster; docs/strength.md)")
 
 
 BC_TYPES = ("fixed", "velocity", "traction", "pin", "displacement", "force")
@@ -252,6 +264,7 @@ class Case:
     output: OutputSpec = OutputSpec()
     indenter: tuple[IndenterSpec, ...] = ()
     contact: ContactSpec | None = None
+    strength: StrengthSpec | None = None
     description: str = ""
     source: str | None = None
 
@@ -272,7 +285,7 @@ class Case:
     def breaking(self) -> bool:
         if self.solver.breaking is not None:
             return self.solver.breaking
-        return self.solver.kind == "dynamic"
+        return self.solver.kind in ("dynamic", "quasistatic")
 
     def to_dict(self) -> dict:
         """Plain dict of the resolved case (no None values), TOML-serialisable."""
@@ -293,6 +306,7 @@ TABLES = {
     "grains": GrainsSpec,
     "output": OutputSpec,
     "contact": ContactSpec,
+    "strength": StrengthSpec,
 }
 ARRAYS = {"bc": BCSpec, "precrack": PrecrackSpec, "no_fail": RegionSpec, "cutout": CutoutSpec, "indenter": IndenterSpec}
 TOP_SCALARS = {"name", "description"}
@@ -394,6 +408,8 @@ def _check_consistency(case: Case) -> None:
         for key in ("dt", "steps"):
             if getattr(s, key) is None:
                 raise CaseError(f"solver.{key}: required for solver.kind = 'dynamic'")
+    if s.kind == "quasistatic" or case.strength is not None:
+        _check_quasistatic(case)
     if s.kind == "static" and (s.checkpoint_every or s.checkpoint_seconds):
         key = "checkpoint_every" if s.checkpoint_every else "checkpoint_seconds"
         raise CaseError(f"solver.{key}: checkpoints are written by dynamic runs only (solver.kind = 'dynamic')")
@@ -442,6 +458,37 @@ def _check_consistency(case: Case) -> None:
         if not (r.xmin < r.xmax and r.ymin < r.ymax):
             raise CaseError(f"no_fail.{i}: need xmin < xmax and ymin < ymax")
     _check_indenters(case)
+
+
+def _check_quasistatic(case: Case) -> None:
+    """solver.kind = 'quasistatic' and the [strength] table."""
+    s = case.solver
+    if s.kind != "quasistatic":
+        raise CaseError("strength: a [strength] table needs solver.kind = 'quasistatic'")
+    if s.kinematics != "linear":
+        raise CaseError("solver.kinematics: quasi-static runs use linear bonds (the sequentially linear solution "
+                        "is exact for them); set solver.kinematics = 'linear'")
+    if s.precision != "float64":
+        raise CaseError("solver.precision: quasi-static runs solve in float64 (sparse factorisation); "
+                        "omit solver.precision or set 'float64'")
+    if s.checkpoint_every or s.checkpoint_seconds:
+        key = "checkpoint_every" if s.checkpoint_every else "checkpoint_seconds"
+        raise CaseError(f"solver.{key}: checkpoints are written by dynamic runs only (solver.kind = 'dynamic')")
+    for i, bc in enumerate(case.bc):
+        if bc.type == "velocity":
+            raise CaseError(f"bc.{i}.type: 'velocity' is not supported in quasi-static runs (no time); "
+                            "use type = 'displacement' with the final displacement (m)")
+    if not any(bc.type == "displacement" and bc.value for bc in case.bc):
+        raise CaseError("bc: quasi-static runs are displacement-controlled: add a [[bc]] type = 'displacement' "
+                        "with a non-zero value (the final displacement, m)")
+    st = case.strength
+    if st is not None and st.measure == "three_point_bending" and st.span is None:
+        raise CaseError("strength.span: required for measure = 'three_point_bending' (support span, m)")
+    if st is not None and st.measure != "tension" and st.ligament is not None:
+        raise CaseError(f"strength.ligament: only for measure = 'tension' (got measure = '{st.measure}')")
+    if st is not None and st.measure != "three_point_bending" and (st.span is not None or st.depth is not None):
+        key = "span" if st.span is not None else "depth"
+        raise CaseError(f"strength.{key}: only for measure = 'three_point_bending' (got measure = '{st.measure}')")
 
 
 def _check_indenters(case: Case) -> None:

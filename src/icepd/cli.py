@@ -130,6 +130,11 @@ def cmd_run(args) -> int:
     if s["kind"] == "static":
         state = "converged" if s["converged"] else "NOT converged"
         print(f"  ADR {state} in {s['iterations']} iterations, residual {s['residual']:.2e}")
+    elif s["kind"] == "quasistatic":
+        from .solvers.quasistatic import report_lines
+
+        for line in report_lines(s):
+            print(f"  {line}")
     else:
         print(f"  {s['steps']} steps of {s['dt']:.3g} s, {s['broken_bonds']} bonds broken, "
               f"energy balance error {s['energy_balance_error']:.2e}")

@@ -81,6 +81,10 @@ def load_run(run_dir: Path) -> dict:
         data["history"] = {k: f["history"][k][()] for k in f["history"]}
         data["summary"] = json.loads(f.attrs["summary"])
         data["case_toml"] = f.attrs["case"]
+        if "path_force" in data["history"]:
+            from .plot_strength import read_snapshots
+
+            data["snapshots"] = read_snapshots(f)
     return data
 
 
@@ -147,6 +151,10 @@ def plot_arrays(data: dict, out: Path, lx: float, ly: float, title: str = "") ->
         paths.append(out / "convergence.png")
         fig.savefig(paths[-1], dpi=130)
         plt.close(fig)
+    if "path_force" in hist:  # quasi-static strength test
+        from .plot_strength import plot_force_displacement
+
+        paths.append(plot_force_displacement(data, out / "force_displacement.png", lx, ly, title))
     return paths
 
 
@@ -227,6 +235,10 @@ def plot_result(result, out: Path) -> list[Path]:
     """Figures of a :class:`~icepd.result.Result` into ``out``."""
     data = {"x": result.x, "grid_index": result.grid_index, "u": result.u, "damage": result.damage,
             "history": result.history}
+    if result.kind == "quasistatic":
+        from .plot_strength import snapshot_nodes
+
+        data.update(summary=result.summary, region=result.region, snapshots=snapshot_nodes(result))
     if result.model.polycrystal is not None:
         data["grain_seeds"] = result.model.polycrystal.seeds
         data["grain_theta"] = result.model.polycrystal.theta

@@ -130,6 +130,12 @@ def run(case: Case, out: str | Path | None = None, *, quiet: bool = True, observ
             from .contact import contact_measures
 
             summary.update(contact_measures(model.contact, history, s.dt, s.history_every))
+    elif s.kind == "quasistatic":
+        from .solvers.quasistatic import run_case as run_quasistatic
+
+        res, measures = run_quasistatic(case, model, quiet=quiet)
+        v, history, snapshots = np.zeros_like(res.u), res.history, res.snapshots
+        summary.update(measures)
     else:
         res = solve_static(model, linear=linear, tolerance=s.tolerance, max_iterations=s.max_iterations,
                            check_every=s.check_every, quiet=quiet, precision=s.precision)

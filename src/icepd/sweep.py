@@ -46,7 +46,9 @@ MEASURES = ("intergranular_fraction", "gb_bond_share", "intergranular_ratio", "d
             "energy_balance_error", "nodes", "bonds", "wall_seconds", "bond_updates_per_second",
             # ice against structures (first indenter; README 'Ice against structures')
             "indenter_width", "peak_force", "mean_force", "global_pressure", "mean_pressure", "dominant_frequency",
-            "max_penetration")
+            "max_penetration",
+            # quasi-static strength tests (README 'Strength tests')
+            "strength", "displacement_at_peak", "fracture_work", "grains", "solves")
 SEED_KEY = "grains.seed"
 
 
@@ -233,6 +235,10 @@ def run_sweep(spec: SweepSpec, out: str | Path | None = None, scheduler: str | N
         from .plot_contact import sweep_pressure_plot
 
         report["pressure_width"] = str(sweep_pressure_plot(rows, out / "pressure_width.png"))
+    if "grains.mean_size" in spec.parameters and any(r.get("strength") is not None for r in rows):
+        from .plot_strength import sweep_strength_plot  # strength against d^-1/2
+
+        report["strength_grain_size"] = str(sweep_strength_plot(rows, out / "strength_grain_size.png"))
     if spec.montage is not None:
         from .plot import damage_montage
 
@@ -276,7 +282,7 @@ def write_stats(path: Path, rows: list[dict], group_keys: list[str]) -> Path:
         if row["status"] in ("done", "cached"):
             groups.setdefault(tuple(row[k] for k in group_keys), []).append(row)
     stats_cols = ("intergranular_fraction", "gb_bond_share", "intergranular_ratio", "damaged_area_fraction",
-                  "max_crack_speed", "mean_crack_speed")
+                  "max_crack_speed", "mean_crack_speed", "strength", "peak_force", "fracture_work")
     columns = [*group_keys, "seeds", *(f"{m}_{s}" for m in stats_cols for s in ("mean", "std"))]
     buf = _io.StringIO()
     writer = csv.DictWriter(buf, fieldnames=columns)

@@ -79,13 +79,24 @@ def solve_static(model: Model, *, linear: bool = True, tolerance: float = 1e-6, 
     ``precision="float32"`` evaluates forces in single precision; the
     residual then stalls near 3e-6 and convergence takes more iterations,
     so it suits only loose tolerances.
+
+    Prescribed displacements (``loads.displaced``) start at their final
+    value and stay there (their components are not free); without a body
+    force the residual is measured against the out-of-balance force of that
+    first state, ``||F_int(u_0)||`` on the free components.  (The damping's
+    Rayleigh quotient then also sums ``u^2`` of the prescribed components in
+    its denominator, a slightly low damping estimate: about 1% for a plate
+    pulled by three layers.)
     """
     loads = model.loads
     free = loads.free
     body = np.ascontiguousarray(np.where(free, loads.body_force, 0.0))
     b_norm = float(np.linalg.norm(body))
-    if b_norm == 0.0:
-        raise ValueError("static solve needs a load: add a traction boundary condition ([[bc]] type = 'traction')")
+    displaced = loads.displaced & ~free if getattr(loads, "displaced", None) is not None else None
+    moved = displaced is not None and bool(np.any(loads.displacement[displaced] != 0.0))
+    if b_norm == 0.0 and not moved:
+        raise ValueError("static solve needs a load: add a traction or force condition, or a prescribed "
+                         "displacement ([[bc]] type = 'traction', 'force' or 'displacement')")
     lam = fictitious_density(model)
     inv_lam = np.ascontiguousarray(np.where(free, 1.0 / lam, 0.0))  # 0: held component (no ADR update)
     row_has_body = np.ascontiguousarray(np.any(body != 0.0, axis=(0, 2)), dtype=np.uint8)
@@ -93,9 +104,11 @@ def solve_static(model: Model, *, linear: bool = True, tolerance: float = 1e-6, 
     fused = FUSED and field_.kernel == "pair"
     ny = model.lattice.shape[0]
     row_num, row_den, row_res = np.zeros(ny), np.zeros(ny), np.zeros(ny)
-    u = np.zeros((2,) + model.lattice.shape)
+    u = np.where(displaced, loads.displacement, 0.0) if moved else np.zeros((2,) + model.lattice.shape)
     v = np.zeros_like(u)
     f_old = np.zeros_like(u)
+    if field_.single:
+        np.copyto(field_.u_single, u, casting="same_kind")
 
     def sweep(update: bool, damping: float):
         """The previous iteration's update (if ``update``), the forces, the measure: ``(num, den, res2)``."""
@@ -110,6 +123,8 @@ def solve_static(model: Model, *, linear: bool = True, tolerance: float = 1e-6, 
 
     with numba_threads(field_.threads):
         sweep(False, 0.0)  # F^0: f_old = F_int + b on the free components (v = 0: no stiffness estimate)
+    if b_norm == 0.0:  # displacement control only: relative to the first out-of-balance force
+        b_norm = float(np.linalg.norm(f_old))
     v[...] = 0.5 * f_old / lam  # v^(1/2); 0 on held components, where f_old is 0
     u += v
     if field_.single:
