@@ -94,6 +94,23 @@ def test_no_node_inside_the_body_over_a_fracture_run(crush):
     assert d.min() > -0.5 * contact.distance
 
 
+def test_fast_projectile_does_not_pass_through():
+    # a 10 mm disc at 300 m/s into the sheet, dt at 90% of the bound: fragments fly, no node gets in
+    data = copy.deepcopy(CRUSH)
+    data["bc"] = []
+    data["solver"].pop("initial_velocity")
+    data["indenter"] = [{"shape": "circle", "center": [0.13, 0.04], "radius": 0.01, "velocity": [-300.0, 0.0]}]
+    model = build_model(case_from_dict(data))
+    data["solver"].update(dt=0.9 * model.stable_time_step(), steps=600)
+    case = case_from_dict(data)
+    res = run(case)
+    ind = res.model.contact.indenters[0]
+    assert ind.displacement(case.solver.steps * case.solver.dt)[0] < -0.02  # it went 20 mm into the sheet
+    assert res.summary["broken_bonds"] > 500
+    assert res.summary["max_penetration"] <= 0.5 * res.model.contact.distance
+    assert res.summary["energy_balance_error"] <= 0.02
+
+
 def test_crushing_energy_balance(crush):
     case, res = crush
     h = res.history
@@ -155,12 +172,14 @@ def _fem_plate_stiffness(lx: float, ly: float, thickness: float, n: int = 40) ->
 
 
 def test_slow_flat_punch_force_linear_and_matches_fem():
+    # PD is softer than the FEM by about 2/N (the nodes within a horizon of the loaded and
+    # free edges miss neighbours; no surface correction): 4.9% at N = 40, 3.4% at 60, 2.6% at 80
     lx = ly = 0.02
-    steps, dt = 6000, 1.0e-7
+    steps, dt = 4000, 6.67e-8
     ramp = steps * dt
     case = make_case({
         "plate": {"lx": lx, "ly": ly, "thickness": 0.01},
-        "grid": {"nx": 40, "ny": 40},
+        "grid": {"nx": 60, "ny": 60},
         "material": {"model": "isotropic", "E": E},
         "solver": {"kind": "dynamic", "kinematics": "linear", "dt": dt, "steps": steps, "breaking": False,
                    "history_every": 20},
