@@ -420,3 +420,69 @@ def _circle_spec():
     from .case import IndenterSpec
 
     return IndenterSpec(shape="circle", center=[0.0, 0.0], radius=1.0)
+
+
+# ----------------------------------------------------------------- quasi-static strength tests
+
+QS_CASES = Path(__file__).resolve().parents[2] / "cases"
+
+
+def center_crack_square(n: int) -> list[str]:
+    """Overrides that make ``cases/center_crack.toml`` a square plate of ``n x n`` nodes (W = H = 50 mm,
+    the crack 2a = 25 mm at mid-height)."""
+    return ["plate.ly=0.05", f"grid.nx={n}", f"grid.ny={n}", "precrack.0.start=[0.0125, 0.025]",
+            "precrack.0.end=[0.0375, 0.025]"]
+
+
+def quasistatic_record(name: str, overrides: list[str]) -> dict:
+    """One quasi-static run to the end (complete failure or the last step), timed: solver counters per
+    load step and the inner solver's rates (``icepd bench --quasistatic``)."""
+    from .case import load_case
+    from .model import build_model
+    from .solvers.quasistatic import run_case
+
+    case = load_case(QS_CASES / f"{name}.toml", overrides)
+    t0 = time.perf_counter()
+    model = build_model(case)
+    build_s = time.perf_counter() - t0
+    res, s = run_case(case, model)
+    steps = max(1, s["steps_done"])
+    return {"case": name, "grid": [case.grid.nx, case.grid.ny], "degrees_of_freedom": s["degrees_of_freedom"],
+            "bond_pairs": model.bonds.count, "build_seconds": build_s, "solver_seconds": res.wall_seconds,
+            "steps_done": s["steps_done"], "load_steps": s["load_steps"], "complete_failure": s["complete_failure"],
+            "solves": s["solves"], "solves_per_step": s["solves"] / steps,
+            "cg_iterations": s["cg_iterations"], "cg_iterations_per_step": s["cg_iterations"] / steps,
+            "factorisations": s["factorisations"], "factor_seconds": s["factor_seconds"],
+            "solves_per_second": s["solves"] / res.wall_seconds,
+            "bond_updates_per_second": res.bond_updates_per_second, "broken_bonds": s["broken_bonds"],
+            "peak_force": s["peak_force"], "unstable_steps": len(s["unstable_steps"]), "cascade": s["cascade"],
+            "cpu": cpu_name(), "cores": cores()}
+
+
+def quasistatic_main(quick: bool = False, as_json: bool = False, sizes: list[int] | None = None,
+                     cascade: str = "global") -> int:
+    """``icepd bench --quasistatic``: the centre-cracked plate at ``sizes`` x ``sizes`` nodes (default 100
+    and 200; quick 40) to complete failure, and the default three-point bending beam (quick: 60 x 12)."""
+    sizes = list(sizes) if sizes else ([40] if quick else [100, 200])
+    runs = [("center_crack", center_crack_square(n) + [f"solver.cascade={cascade}"]) for n in sizes]
+    runs.append(("three_point_bending", (["grid.nx=60", "grid.ny=12"] if quick else []) + [f"solver.cascade={cascade}"]))
+    recs = []
+    for name, over in runs:
+        rec = quasistatic_record(name, over)
+        recs.append(rec)
+        if not as_json:
+            print(f"  {name} {rec['grid'][0]}x{rec['grid'][1]}: {rec['solver_seconds']:.1f} s", file=sys.stderr, flush=True)
+    if as_json:
+        print(json.dumps(recs, indent=2))
+        return 0
+    print(f"icepd bench --quasistatic: whole runs to the end, cascade = '{cascade}'; {recs[0]['cpu']}, "
+          f"{recs[0]['cores']} cores")
+    print("| case | nodes | dofs | solver s | steps | solves/step | CG its/step | factorisations (s) | solves/s | "
+          "Mbond/s | broken | failed |")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|")
+    for r in recs:
+        print(f"| {r['case']} | {r['grid'][0]}x{r['grid'][1]} | {r['degrees_of_freedom']:,d} | {r['solver_seconds']:.1f} | "
+              f"{r['steps_done']}/{r['load_steps']} | {r['solves_per_step']:.1f} | {r['cg_iterations_per_step']:.1f} | "
+              f"{r['factorisations']} ({r['factor_seconds']:.1f}) | {r['solves_per_second']:.2f} | "
+              f"{r['bond_updates_per_second'] / 1e6:.1f} | {r['broken_bonds']} | {r['complete_failure']} |")
+    return 0

@@ -71,6 +71,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quick", action="store_true", help="small sizes, few steps")
     p.add_argument("--json", action="store_true")
     p.add_argument("--sizes", type=int, nargs="+", help="grid sizes N (default 100 200 400)")
+    p.add_argument("--quasistatic", action="store_true",
+                   help="the quasi-static strength tests instead: centre crack (N x N, default 100 200) to complete "
+                        "failure and the three-point bending beam")
+    p.add_argument("--cascade", choices=("global", "local"), default="global",
+                   help="--quasistatic: how snap-back rounds re-equilibrate (solver.cascade)")
     return parser
 
 
@@ -310,6 +315,10 @@ def cmd_sweep(args) -> int:
 def cmd_bench(args) -> int:
     from .bench import main as bench_main
 
+    if args.quasistatic:
+        from .bench import quasistatic_main
+
+        return quasistatic_main(quick=args.quick, as_json=args.json, sizes=args.sizes, cascade=args.cascade)
     return bench_main(quick=args.quick, as_json=args.json, sizes=args.sizes)
 
 
