@@ -141,7 +141,7 @@ def test_kernel_matches_numpy_signed_distance():
         box = np.array([b[0] - dc, b[1] + dc, b[2] - dc, b[3] + dc])
         out = contact_forces(u[0], u[1], u[0], u[1], contact.active, contact.x_first, contact.y_first, lat.dx,
                              ind.kind, circle, np.ascontiguousarray(verts), np.ascontiguousarray(normals), box, dc, k,
-                             0.0, 0.0, 0.0, 1e-6, 0.0, 1.0, f[0], f[1], rows)
+                             0.0, 0.0, 0.0, 1e9, 0.0, 1.0, f[0], f[1], rows)
         d, nx, ny = ind.signed_distance(x + u[0], y + u[1])
         g = np.where((dc - d > 0) & lat.real, dc - d, 0.0)
         assert np.count_nonzero(g) > 10 and np.count_nonzero(d < 0) > 3
@@ -292,3 +292,41 @@ radius = 0.005
     assert main(["run", str(path), "--out", str(out), "--quiet"]) == 2
     assert "indenter.0: overlaps the ice at t = 0" in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_coulomb_friction_bounds_the_tangential_impulse():
+    # the plate hits the wall at an angle; friction takes tangential momentum, at most mu x the normal impulse
+    data = copy.deepcopy(IMPACT)
+    data["solver"]["initial_velocity"] = [-2.0, 1.0]
+    data["contact"] = {"mu": 0.3}
+    res = run(case_from_dict(data))
+    h = res.history
+    jx, jy = h["indenter_0_impulse_x"][-1], h["indenter_0_impulse_y"][-1]
+    assert jx > 0 and jy < 0  # pushed back, and slowed along the wall
+    assert abs(jy) <= 0.3 * jx * (1 + 1e-9)
+    assert abs(jy) > 0.05 * jx  # it did act
+    assert h["friction_dissipated"][-1] > 0
+    real = res.region == 0
+    dpy = RHO * res.model.lattice.volume * (res.v[real, 1].sum() - 1.0 * np.count_nonzero(real))
+    assert jy == pytest.approx(dpy, rel=0.01)
+    assert res.summary["energy_balance_error"] <= 0.02
+
+
+def test_contact_run_resumes_bit_for_bit(tmp_path):
+    import signal
+
+    from icepd import checkpoint
+    from test_checkpoint import assert_same_results, signal_at
+
+    data = copy.deepcopy(CRUSH)
+    data["solver"].update(steps=600, snapshot_every=200)
+    data["output"] = {"figures": False, "vtu": False}
+    case = case_from_dict(data)
+    straight = run(case, tmp_path / "straight")
+    assert straight.summary["peak_force"] > 0
+    out = tmp_path / "stopped"
+    with pytest.raises(checkpoint.Interrupted):
+        run(case, out, observers=[signal_at(300, signal.SIGTERM)])
+    resumed = run(case, out, resume=True)
+    assert resumed.summary["resumed_from_step"] == 300
+    assert assert_same_results(tmp_path / "straight", out) > 30

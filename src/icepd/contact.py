@@ -43,8 +43,6 @@ from .rigid import CIRCLE, Indenter, indenters_of
 DISTANCE_FACTOR = 0.5
 #: the default penalty stops an unbonded node arriving at the approach speed within d_c / SPEED_MARGIN
 SPEED_MARGIN = 4.0
-#: friction is regularised below this fraction of the approach speed (m/s; at least 1e-6 m/s)
-SLIP_FRACTION = 0.01
 
 
 @dataclass(frozen=True)
@@ -60,7 +58,7 @@ class ContactSetup:
         approach_speed: v_a (m/s), see module docstring
         active: (NY, NX) uint8, 1 on the real nodes
         x_first, y_first, dx: coordinates of grid column/row 0 and the spacing (m)
-        volume: node volume (m^3); thickness: plate thickness h (m)
+        volume: node volume (m^3); thickness: plate thickness h (m); density: rho (kg/m^3)
     """
 
     indenters: tuple[Indenter, ...]
@@ -76,6 +74,7 @@ class ContactSetup:
     dx: float
     volume: float
     thickness: float
+    density: float
 
     def stable_time_step(self, density: float) -> float:
         """sqrt(2 rho / (K + k)) (s): the Silling-Askari bound with the penalty added."""
@@ -147,7 +146,8 @@ def build_contact(case: Case, lattice, bond_time_step: float, density: float) ->
     return ContactSetup(indenters=indenters, stiffness=k, stiffness_given=given, distance=distance,
                         mu=float(spec.mu) if spec is not None else 0.0, bond_stiffness=bond_k, approach_speed=v_a,
                         active=np.ascontiguousarray(real, dtype=np.uint8), x_first=float(x[0, 0]),
-                        y_first=float(y[0, 0]), dx=dx, volume=lattice.volume, thickness=p.thickness)
+                        y_first=float(y[0, 0]), dx=dx, volume=lattice.volume, thickness=p.thickness,
+                        density=density)
 
 
 def contact_info(setup: ContactSetup) -> dict:
@@ -177,7 +177,6 @@ class ContactForce:
         self._normals = [np.ascontiguousarray(ind.edge_normals() if ind.kind != CIRCLE else np.zeros((1, 2)))
                          for ind in setup.indenters]
         self._tangent = [(-float(ind.direction[1]), float(ind.direction[0])) for ind in setup.indenters]
-        self.v_slip = max(1e-6, SLIP_FRACTION * setup.approach_speed)
         # state (checkpoint_state)
         self.t_prev = 0.0
         self.started = 0.0  # 1.0 after the first apply
@@ -195,6 +194,7 @@ class ContactForce:
         s = self.setup
         vol, dc = s.volume, s.distance
         dt = t - self.t_prev
+        stick = s.density / dt if dt > 0 else math.inf  # friction stops, never reverses, sliding in a step
         work = 0.0
         for i, ind in enumerate(s.indenters):
             disp = ind.displacement(t)
@@ -208,7 +208,7 @@ class ContactForce:
             tx, ty = self._tangent[i]
             out = contact_forces(u[0], u[1], v[0], v[1], s.active, s.x_first, s.y_first, s.dx, ind.kind,
                                  self._circle[i], self._verts[i], self._normals[i], box, dc, s.stiffness, s.mu,
-                                 float(vb[0]), float(vb[1]), self.v_slip, tx, ty, force[0], force[1], self._rows)
+                                 float(vb[0]), float(vb[1]), stick, tx, ty, force[0], force[1], self._rows)
             f = np.array([out[0] * vol, out[1] * vol])
             if not self.started:
                 self.f_prev[i] = f

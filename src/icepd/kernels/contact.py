@@ -4,10 +4,12 @@ A node at current position p = x + u, at signed distance d from the body
 (> 0 outside) with outward normal n, closer than the contact distance d_c,
 gets the force density (N/m^3)
 
-    f = k (d_c - d) n  -  mu k (d_c - d) w / max(|w|, v_slip)
+    f = k (d_c - d) n  -  min(mu k (d_c - d), stick |w|) w / |w|
 
 with k the penalty (N/m^4) and w the tangential part of its velocity relative
-to the body (regularised Coulomb friction; mu = 0: frictionless).  The
+to the body: Coulomb friction (mu = 0: frictionless), never more than the
+force density ``stick |w|`` (stick = rho / dt) that stops the sliding within
+one step, so that an explicit step cannot reverse it (sticking).  The
 contact potential density is k (d_c - d)^2 / 2.  Arrays are (NY, NX); node
 coordinates are ``x_first + ix dx``, ``y_first + iy dx`` plus u.  Nodes
 outside the body's bounding box widened by d_c (``box``) are skipped after
@@ -78,7 +80,7 @@ def polygon_distance(px, py, verts, normals):
 
 @njit(parallel=True, cache=True, boundscheck=False)
 def contact_forces(ux, uy, vx, vy, active, x_first, y_first, dx, kind, circle, verts, normals, box, distance,
-                   stiffness, mu, body_vx, body_vy, v_slip, tx, ty, fx, fy, rows):
+                   stiffness, mu, body_vx, body_vy, stick, tx, ty, fx, fy, rows):
     """Add the contact force densities of one body to ``fx, fy`` (NY, NX); return totals.
 
     ``kind`` 0: circle ``circle = (cx, cy, r)``; 1: polygon ``verts``,
@@ -127,10 +129,11 @@ def contact_forces(ux, uy, vx, vy, active, x_first, y_first, dx, kind, circle, v
                 wx = rvx - vn * nxn
                 wy = rvy - vn * nyn
                 w = math.sqrt(wx * wx + wy * wy)
-                scale = mu * fn / max(w, v_slip)
-                gx -= scale * wx
-                gy -= scale * wy
-                friction += scale * (wx * wx + wy * wy)
+                if w > 0.0:
+                    ft = min(mu * fn, stick * w)
+                    gx -= ft * wx / w
+                    gy -= ft * wy / w
+                    friction += ft * w
             fx[iy, ix] += gx
             fy[iy, ix] += gy
             sfx += gx
