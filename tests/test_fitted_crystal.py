@@ -293,3 +293,17 @@ def test_validate_reports_both_laws_against_real_ice():
     assert paper["u_x"]["rel_l2"] > 4 * fitted["u_x"]["rel_l2"]
     assert 0.04 < ri["represented_vs_real"]["u_x"]["rel_l2"] < 0.05
     assert r["grains"]["max_snap_deg"] == 0.0 and r["grains"]["crystal"] == "fitted"
+
+
+def test_real_ice_example_floor_smoke(capsys):
+    """examples/real_ice.py (shortened): the FEM floor of the Cauchy relation; with q = Q12 = Q66 of a
+    Q that already obeys it the floor is zero, and the Frobenius-nearest q beats the plain average."""
+    import runpy
+
+    pytest.importorskip("skfem")
+    module = runpy.run_path(str(Path(__file__).resolve().parents[1] / "examples" / "real_ice.py"))
+    _, _, q12, q66 = material.gammon_q()
+    out = module["floor"](angles=(0, 30), qs=[(q12 + q66) / 2, (q12 + 2 * q66) / 3], divisions=16)
+    assert "worst u_x" in capsys.readouterr().out
+    worst = {q: max(v[0] for v in row.values()) for q, row in out.items()}
+    assert worst[(q12 + 2 * q66) / 3] < worst[(q12 + q66) / 2]
