@@ -9,6 +9,10 @@ Writes ``benchmarks/results.json`` and prints:
 3. float32 against float64 (speed, and displacement/damage differences after
    a fracture run), when the solvers offer ``precision="float32"``.
 
+``--memory`` instead measures only the model build's peak memory and time
+and the run's peak memory against N = 100 ... 2000 (``benchmarks/memory.py``,
+one process per size; writes ``benchmarks/memory.json``).
+
 Options: ``--quick`` (small sizes, for a smoke test), ``--passes K`` (repeat
 everything K times, keep the fastest of each measurement), ``--run-case`` (also
 time ``icepd run cases/fracture.toml`` at N = 400, 2500 steps, in a
@@ -257,6 +261,19 @@ def best_of(results: list[dict]) -> dict:
     return out
 
 
+def memory_scaling(say) -> int:
+    """Peak memory and build time against N (:mod:`benchmarks.memory`), one fresh process per size."""
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    import memory
+
+    recs = memory.measure(say=say)
+    out = ROOT / "benchmarks" / "memory.json"
+    out.write_text(json.dumps({"command": "python benchmarks/run.py --memory", "sizes": recs}, indent=2) + "\n")
+    print(memory.table(recs))
+    print(f"written {out}")
+    return 0
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help="small sizes (smoke test)")
@@ -264,8 +281,12 @@ def main(argv=None) -> int:
     ap.add_argument("--passes", type=int, default=1,
                     help="repeat everything and keep the fastest of each measurement (shared machines)")
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results.json"))
+    ap.add_argument("--memory", action="store_true", help="only the model build's memory and time against N, "
+                    "100 ... 2000 (benchmarks/memory.py; writes benchmarks/memory.json)")
     args = ap.parse_args(argv)
     say = lambda msg: print(msg, file=sys.stderr, flush=True)  # noqa: E731
+    if args.memory:
+        return memory_scaling(say)
 
     passes = []
     for k in range(max(1, args.passes)):
