@@ -307,3 +307,32 @@ def test_real_ice_example_floor_smoke(capsys):
     assert "worst u_x" in capsys.readouterr().out
     worst = {q: max(v[0] for v in row.values()) for q, row in out.items()}
     assert worst[(q12 + 2 * q66) / 3] < worst[(q12 + q66) / 2]
+
+
+def fig16_row(n, gbc):
+    import csv
+
+    with open(Path(__file__).resolve().parents[1] / "docs" / "fig16_table.csv") as f:
+        return next(r for r in csv.DictReader(f) if int(r["grid.nx"]) == n and float(r["material.gbc"]) == gbc)
+
+
+@pytest.mark.parametrize("n,gbc", [(75, 0.5), pytest.param(200, 1.0, marks=pytest.mark.slow)])
+def test_paper_law_reproduces_the_fig16_table_exactly(n, gbc):
+    """crystal = "paper" (the default) is the law the paper's study was run with: same counts and the same
+    energy balance error to the last digit as docs/fig16_table.csv."""
+    s = icepd.run(icepd.load_case(FRACTURE, [f"grid.nx={n}", f"grid.ny={n}", f"material.gbc={gbc}"]), None).summary
+    row = fig16_row(n, gbc)
+    for key in ("broken_bonds", "broken_grain_boundary", "broken_interior"):
+        assert s[key] == int(row[key]), key
+    for key in ("intergranular_fraction", "gb_bond_share", "damaged_area_fraction", "energy_balance_error"):
+        assert s[key] == float(row[key]), key
+
+
+def test_an_inexact_fit_is_reported_not_hidden():
+    """A Q the 8 directions cannot match with c >= 0 at 13 deg: a warning, the misfit in info, no negative c."""
+    with pytest.warns(UserWarning, match="best non-negative fit"):
+        model = build_model(case(GRAIN, **{"material.q11": 100e9, "material.q22": 1e9, "material.q12": 9e9,
+                                           "material.q66": 9e9, "grains.theta_deg": 13.0}))
+    assert model.constants["fit_residual_max"] > 1e-2
+    assert info(model.case, model)["fit_residual_max"] == model.constants["fit_residual_max"]
+    assert np.all(model.bonds.c_table >= 0)

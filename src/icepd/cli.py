@@ -17,6 +17,7 @@ from pathlib import Path
 
 EXIT_BAD_INPUT = 2
 OUTPUT_MARKERS = ("summary.json", "result.h5", "case.toml", "validation.json")  # files icepd writes
+OPTIONAL_MODULES = {"skfem": "icepd[fem]", "dask": "icepd[sweep]", "distributed": "icepd[sweep]"}
 
 
 def _case_args(p: argparse.ArgumentParser, optional: bool = False) -> None:
@@ -172,6 +173,22 @@ def _print_crack_speeds(s: dict) -> None:
               f"largest {big['length'] * 1e3:.2f} mm at {big['time'] * 1e6:.2f} us")
 
 
+def check_figure_path(path: Path, flag: str) -> None:
+    """:class:`CaseError` unless a figure can be written to ``path`` (format, folder)."""
+    from matplotlib.backend_bases import FigureCanvasBase
+
+    from .case import CaseError
+
+    formats = FigureCanvasBase.get_supported_filetypes()
+    if path.suffix.lstrip(".").lower() not in formats:
+        raise CaseError(f"{flag} {path}: unknown figure format {path.suffix or '(none)'!r}; "
+                        f"use one of {', '.join('.' + f for f in sorted(formats))}")
+    if path.is_dir():
+        raise CaseError(f"{flag} {path}: is a directory; give a file name, e.g. setup.png")
+    if not path.absolute().parent.is_dir():
+        raise CaseError(f"{flag} {path}: the folder {path.absolute().parent} does not exist")
+
+
 def check_out_dir(out: Path, overwrite: bool, flag: str = "--out") -> None:
     """:class:`CaseError` unless a run can write the directory ``out``: an existing,
     non-empty ``out`` needs ``overwrite`` (it is then replaced only once the new
@@ -226,6 +243,8 @@ def cmd_info(args) -> int:
     from .runner import info
 
     case = _load(args)
+    if args.plot:
+        check_figure_path(Path(args.plot), "--plot")
     model = build_model(case)
     data = info(case, model)
     if args.plot:
@@ -307,6 +326,8 @@ def cmd_sweep(args) -> int:
         raise CaseError(f"--workers: must be >= 1, got {args.workers}")
     spec = load_sweep(args.sweep)
     check_runs(spec)
+    if args.out and Path(args.out).exists() and not Path(args.out).is_dir():
+        raise CaseError(f"--out {args.out}: exists and is not a directory; a sweep directory is needed")
     table = run_sweep(spec, out=args.out, scheduler=args.scheduler, workers=args.workers, quiet=args.quiet)
     print(f"sweep: {table['done']} done, {table['failed']} failed, table {table['csv']}")
     return 0 if table["failed"] == 0 else 1
@@ -344,6 +365,11 @@ def main(argv=None) -> int:
               file=sys.stderr)
         return EXIT_BAD_INPUT
     except Exception as exc:  # a bug: one line for the user, the traceback in a file
+        extra = OPTIONAL_MODULES.get((exc.name or "").split(".")[0]) if isinstance(exc, ModuleNotFoundError) else None
+        if extra is not None:  # not a bug: an optional dependency is not installed
+            print(f"error: icepd {args.command} needs {exc.name}, an optional dependency: pip install '{extra}'",
+                  file=sys.stderr)
+            return EXIT_BAD_INPUT
         where = _write_traceback(argv)
         text = (str(exc).strip().splitlines() or [""])[0]
         print(f"icepd: internal error (a bug, not your input): {type(exc).__name__}: {text}; "

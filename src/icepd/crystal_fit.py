@@ -52,6 +52,10 @@ from . import material
 #: its own bias on the fitted tensor is of order 1e-10 relative.
 REGULARISATION = 1e-10
 
+#: Relative misfit above which a fit counts as inexact (no non-negative exact
+#: solution): well above the regularisation's own ~1e-10.
+EXACT_FIT = 1e-6
+
 #: Frobenius multiplicities of the 5 independent components of a fully
 #: symmetric 2D 4th-order tensor, in the order (1111, 2222, 1122, 1112, 1222).
 _MULTIPLICITY = np.array([1.0, 1.0, 6.0, 4.0, 4.0])

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 import time
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -145,6 +146,12 @@ def fitted_crystal(case: Case, lattice: Lattice, polycrystal: Polycrystal, const
     target = crystal_fit.nearest_cauchy(*given)
     q_given, q_target = material.reduced_stiffness(*given), material.reduced_stiffness(*target)
     c_fit, residual = crystal_fit.fit_grain_constants(lattice, q_target, polycrystal.theta)
+    worst = int(np.argmax(residual))
+    if residual[worst] > crystal_fit.EXACT_FIT:
+        warnings.warn(f"material.crystal = 'fitted': no exact non-negative bond constants for "
+                      f"{int(np.count_nonzero(residual > crystal_fit.EXACT_FIT))} of {len(residual)} grains; "
+                      f"using the best non-negative fit (worst: grain {worst}, relative stiffness misfit "
+                      f"{residual[worst]:.3g})", stacklevel=2)
     constants.update({
         "crystal": "fitted", "calibration": 1.0, "c1": None,
         "q11": target[0], "q22": target[1], "q12": target[2], "q66": target[3],
