@@ -73,3 +73,15 @@ def test_memory_estimate_and_build_peak_at_1000():
     rec = json.loads(proc.stdout.strip().splitlines()[-1])
     assert rec["build_peak_bytes"] <= 2 * rec["solver_steady_bytes"]
     assert abs(rec["memory_bytes"] / rec["run_peak_bytes"] - 1) < 0.25
+
+
+def test_fictitious_density_by_row_blocks_is_the_same(monkeypatch):
+    """ADR's fictitious density in row blocks (no (K, NY, NX) float64 arrays) equals one block, bit for bit."""
+    from icepd.solvers import adr
+
+    model = build_model(icepd.load_case(ROOT / "cases" / "polycrystal.toml", ["grid.nx=40", "grid.ny=40"]))
+    monkeypatch.setattr(adr, "LAMBDA_BLOCK_VALUES", 1 << 40)
+    whole = adr.fictitious_density(model)
+    for rows in (1, 7):
+        monkeypatch.setattr(adr, "LAMBDA_BLOCK_VALUES", rows * model.lattice.stencil.size * model.lattice.shape[1])
+        assert np.array_equal(adr.fictitious_density(model), whole)

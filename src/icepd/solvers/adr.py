@@ -48,6 +48,9 @@ class StaticResult:
     bond_updates_per_second: float
 
 
+LAMBDA_BLOCK_VALUES = 1 << 22  # fictitious_density: (K, rows, NX) float64 blocks of 32 MB
+
+
 def fictitious_density(model: Model) -> np.ndarray:
     """(2, NY, NX) lambda: 1/4 of the absolute row sum of the bond stiffness (dt = 1).
 
@@ -56,13 +59,16 @@ def fictitious_density(model: Model) -> np.ndarray:
     neighbour, with ``k_ij = c w V / |xi|``; so ``sum |K| = 2 sum_j k_ij (n_a^2 + |n_x n_y|)``.
     """
     lat, st = model.lattice, model.lattice.stencil
-    c = model.bonds.c_table[model.bonds.initial_code]
-    k = c * (st.weight * lat.volume / st.length)[:, None, None]
+    factor = st.weight * lat.volume / st.length
     nx, ny = st.di / np.hypot(st.di, st.dj), st.dj / np.hypot(st.di, st.dj)
     cross = np.abs(nx * ny)
     lam = np.empty((2,) + lat.shape)
-    for a, n in enumerate((nx, ny)):
-        lam[a] = 0.25 * 2.0 * np.tensordot(n * n + cross, k, axes=(0, 0))
+    block = max(1, LAMBDA_BLOCK_VALUES // max(1, st.size * lat.shape[1]))  # rows per block
+    for r0 in range(0, lat.shape[0], block):  # row blocks: no (K, NY, NX) float64 temporaries
+        rows = slice(r0, r0 + block)
+        k = model.bonds.c_table[model.bonds.initial_code[:, rows]] * factor[:, None, None]
+        for a, n in enumerate((nx, ny)):
+            lam[a, rows] = 0.25 * 2.0 * np.tensordot(n * n + cross, k, axes=(0, 0))
     lam *= SAFETY
     return np.where(lam > 0, lam, 1.0)
 
