@@ -146,6 +146,8 @@ def test_circle_hole_removes_the_nodes_inside_and_no_bond_crosses_it(c, r, cut_b
 @pytest.mark.parametrize("vertices", [
     ((0.2 * L, 0.15 * L), (0.75 * L, 0.3 * L), (0.41 * L, 0.8 * L)),                       # triangle (ccw)
     ((0.31 * L, 0.27 * L), (0.31 * L, 0.77 * L), (0.68 * L, 0.77 * L), (0.68 * L, 0.27 * L)),  # rectangle (cw)
+    tuple((L * (0.52 + 0.23 * math.cos(a)), L * (0.47 + 0.23 * math.sin(a)))            # 24-gon
+          for a in np.linspace(0.1, 0.1 + 2 * math.pi, 24, endpoint=False)),
 ])
 def test_convex_polygon_hole_matches_clipping_reference(vertices):
     lat = lattice_with((Polygon(vertices),))

@@ -144,7 +144,9 @@ class Polygon:
         The segment is split where it meets the polygon's edges; it meets the
         interior exactly when the midpoint of one of the pieces is inside
         (between two meeting points a piece is wholly inside, outside, or on an
-        edge).  Exact for simple polygons, convex or not.
+        edge).  Exact for simple polygons, convex or not.  Cost: about
+        M E (h + 2) operations for M segments, E edges and h the most edges
+        one segment meets (a few).
         """
         ax, ay, bx, by = (np.asarray(a, dtype=float).ravel() for a in (ax, ay, bx, by))
         out = np.zeros(ax.shape, dtype=bool)
@@ -166,6 +168,7 @@ class Polygon:
         hit = (denom != 0) & (u >= -eps) & (u <= 1 + eps) & (t > 0) & (t < 1)
         breaks = np.concatenate([np.zeros((len(ax), 1)), np.where(hit, t, np.nan), np.ones((len(ax), 1))], axis=1)
         breaks.sort(axis=1)  # NaN last
+        breaks = breaks[:, :int(np.isfinite(breaks).sum(axis=1).max())]  # a segment meets few of the E edges
         lo, hi = breaks[:, :-1], breaks[:, 1:]
         length = np.hypot(dx, dy)
         piece = np.isfinite(hi) & ((hi - lo) * length > tol)
