@@ -201,6 +201,7 @@ def file_cases(tmp_path):
         "follow-type": 'case = "../good.toml"\nfollow = 3\n[parameters]\n"grid.nx" = [12]\n',
         "bad-run-key": 'case = "../good.toml"\n[parameters]\n"grid.nz" = [12, 24]\n',
         "bad-run-value": 'case = "../good.toml"\n[parameters]\n"grid.nx" = [12, -1]\n[follow]\n"grid.ny" = "grid.nx"\n',
+        "ok": 'case = "../good.toml"\n[parameters]\n"material.gbc" = [1.0]\n',
     }
     for stem, text in sweeps.items():
         (sweep / f"{stem}.toml").write_text(text)
@@ -221,6 +222,10 @@ def file_cases(tmp_path):
         ("unknown-command", ["simulate", str(good)], "simulate"),
         ("unknown-option", ["run", str(good), "--fast"], "--fast"),
         ("bench-sizes", ["bench", "--sizes", "4"], "--sizes"),
+        ("info-plot-format", ["info", str(good), "--plot", str(tmp_path / "setup.xyz")], ".xyz"),
+        ("info-plot-folder", ["info", str(good), "--plot", str(tmp_path / "nowhere" / "setup.png")], "nowhere"),
+        ("info-plot-directory", ["info", str(good), "--plot", str(tmp_path / "adir.toml")], "adir.toml"),
+        ("sweep-out-file", ["sweep", str(sweep / "ok.toml"), "--out", str(tmp_path / "afile")], "afile"),
     ]
     rows += [(f"sweep-{stem}", ["sweep", str(sweep / f"{stem}.toml")], key) for stem, key in [
         ("unknown", "foo"), ("no-case", "case"), ("empty-params", "parameters"), ("follow", "follow.grid.ny"),
@@ -233,7 +238,8 @@ FILE_IDS = [  # the ids of file_cases (checked there)
     "out-foreign-dir", "validate-out-exists", "plot-not-run-dir", "plot-bad-h5", "sweep-missing",
     "sweep-not-utf8", "sweep-workers", "unknown-command", "unknown-option", "bench-sizes",
     "sweep-unknown", "sweep-no-case", "sweep-empty-params", "sweep-follow", "sweep-follow-type",
-    "sweep-bad-run-key", "sweep-bad-run-value"]
+    "sweep-bad-run-key", "sweep-bad-run-value", "info-plot-format", "info-plot-folder", "info-plot-directory",
+    "sweep-out-file"]
 
 
 @pytest.mark.parametrize("which", FILE_IDS)
@@ -260,8 +266,34 @@ def test_unreadable_case_file(tmp_path, capsys):
     assert not (tmp_path / "r").exists()
 
 
+def test_unreadable_case_file_any_user(tmp_path, capsys, monkeypatch):
+    """An OS error while reading (e.g. permission denied) names the file."""
+    case = write(tmp_path, TINY)
+    original = Path.read_bytes
+
+    def deny(self):
+        if self == case:
+            raise PermissionError(13, "Permission denied", str(self))
+        return original(self)
+
+    monkeypatch.setattr(Path, "read_bytes", deny)
+    err = check(capsys, main(["run", str(case), "--out", str(tmp_path / "r")]), "case.toml")
+    assert "Permission denied" in err and not (tmp_path / "r").exists()
+
+
+def test_missing_optional_dependency_is_no_bug(tmp_path, capsys, monkeypatch):
+    import icepd.cli as cli
+
+    def needs_fem(args):
+        raise ModuleNotFoundError("No module named 'skfem'", name="skfem")
+
+    monkeypatch.setitem(cli.COMMANDS, "validate", needs_fem)
+    err = check(capsys, main(["validate", str(write(tmp_path, TINY))]), "icepd[fem]")
+    assert "internal error" not in err
+
+
 def test_at_least_40_distinct_bad_inputs():
-    assert len(CASE_ERRORS) + len(FILE_IDS) >= 40
+    assert len(CASE_ERRORS) + len(FILE_IDS) + 2 >= 40  # + unreadable file, missing optional dependency
 
 
 # ---------------------------------------------------------------- as a user sees it
