@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
@@ -185,6 +186,17 @@ def test_resume_refusals(tmp_path, capsys):
     assert (out / "summary.json").is_file()
     assert main(["run", "--resume", str(out), "--quiet"]) == 2
     assert "complete" in capsys.readouterr().err
+
+
+def test_overwrite_starts_over_a_stopped_run(tmp_path, capsys):
+    case_file = tmp_path / "small.toml"
+    case_file.write_text(small_case().to_toml())
+    out = tmp_path / "r"
+    with pytest.raises(checkpoint.Interrupted):
+        run(icepd.load_case(case_file), out, observers=[signal_at(100, signal.SIGTERM)])
+    assert main(["run", str(case_file), "--out", str(out), "--overwrite", "--quiet", "--no-figures"]) == 0
+    assert (out / "summary.json").is_file() and not checkpoint.checkpoint_dir(out).exists()
+    assert "resumed_from_step" not in json.loads((out / "summary.json").read_text())
 
 
 def test_static_runs_refuse_checkpoint_keys():
