@@ -420,15 +420,38 @@ def test_edge_whose_layers_are_all_cut_away_is_an_error():
         build_model(case_with(bc=bcs, cutout=[strip]))
 
 
-def test_setup_plot_draws_cutouts_and_regions(tmp_path):
-    pytest.importorskip("matplotlib")
-    from icepd.plot import plot_setup
+def test_clip_outside_keeps_exactly_the_parts_outside():
+    from icepd.geometry import clip_outside
 
-    bcs = [{"type": "fixed", "region": {"disc": [0.1 * L, 0.0, 0.1 * L]}, "components": ["y"], "name": "support"},
+    rng = np.random.default_rng(1)
+    segs = rng.uniform(0, L, (200, 2, 2))
+    circle, box = Circle((0.4 * L, 0.5 * L), 0.2 * L), rectangle(0.5 * L, 0.9 * L, 0.1 * L, 0.3 * L)
+    out = clip_outside(segs, [circle, box])
+    mid = out.mean(axis=1)
+    assert not np.any(circle.contains(mid[:, 0], mid[:, 1], 1e-12) | box.contains(mid[:, 0], mid[:, 1], 1e-12))
+    inside = sum(circle_chord(a, b, circle.center, circle.radius) for a, b in segs)  # the shapes are disjoint
+    in_box = sum(convex_chord(a, b, box.vertices) for a, b in segs)
+    length = lambda s: float(np.sum(np.hypot(*(s[:, 1] - s[:, 0]).T)))  # noqa: E731
+    assert length(out) == pytest.approx(length(segs) - inside - in_box, rel=1e-9)
+
+
+def test_setup_and_run_figures_with_holes_and_grains(tmp_path):
+    pytest.importorskip("matplotlib")
+    from icepd.plot import plot_run_dir, plot_setup
+    from icepd.runner import run
+
+    bcs = [{"type": "fixed", "region": {"disc": [0.1 * L, 0.0, 0.1 * L]}, "components": ["x", "y"], "name": "support"},
+           {"type": "fixed", "region": {"disc": [0.9 * L, 0.0, 0.1 * L]}, "components": ["y"]},
            {"type": "force", "region": {"box": [0.4 * L, 0.6 * L, 0.9 * L, L]}, "component": "y", "value": -1.0}]
-    model = build_model(case_with(bc=bcs, cutout=[CIRCLE]))
+    case = case_with(bc=bcs, cutout=[CIRCLE], material={"model": "ice"}, grains={"count": 5, "seed": 2},
+                     solver={"kind": "static", "kinematics": "linear", "tolerance": 1e-5})
+    model = build_model(case)
     path = plot_setup(model, tmp_path / "setup.png")
     assert path.stat().st_size > 10_000
+    result = run(case, tmp_path / "run", model=model)
+    assert result.summary["converged"]
+    assert len(result.x) == model.lattice.exists.sum() < N * N
+    assert {p.name for p in plot_run_dir(tmp_path / "run")} >= {"damage.png"}
 
 
 def test_fem_validation_refuses_cutouts():
