@@ -1,33 +1,10 @@
-"""How the kernels are compiled: only the variants a run uses, the compile clock, the class numbering."""
+"""How the kernels are compiled: only the variants a run uses; the class numbering of model building."""
 
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
-
 from icepd.kernels import bond_force
 from icepd.kernels.bond_state import first_seen_classes
-from icepd.kernels.compile_time import compile_stats
-
-
-def test_compile_clock_counts_a_compilation_once():
-    before = compile_stats()
-
-    @njit
-    def outer(x):
-        return inner(x) + 1.0
-
-    @njit
-    def inner(x):
-        return 2.0 * x
-
-    assert outer(1.0) == 3.0
-    spent = compile_stats() - before
-    assert spent.compiles == 1  # outer; inner is compiled inside it (nested events count once)
-    assert 0.0 < spent.compile_seconds <= spent.compiler_seconds
-    again = compile_stats()
-    outer(2.0)  # compiled already: no compiler time
-    assert (compile_stats() - again).compiler_seconds == 0.0
 
 
 def test_nonlinear_run_compiles_only_the_nonlinear_pair_kernel(tmp_path):

@@ -12,8 +12,6 @@ import os
 
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
-from . import compile_time  # noqa: E402,F401  (its clocks must run before the first compile)
-
 from .bond_force import bond_forces, gather_forces, pair_forces  # noqa: E402
 from .dispatch import PARALLEL_MIN_BONDS, numba_threads, threads_for  # noqa: E402
 
