@@ -459,3 +459,23 @@ def test_fem_validation_refuses_cutouts():
 
     with pytest.raises(CaseError, match=r"^cutout: validation against FEM"):
         check_case(case_with(cutout=[CIRCLE]))
+
+
+def test_dynamic_run_with_a_driven_region_records_its_reaction():
+    from icepd.runner import run
+
+    bcs = [{"type": "fixed", "edge": "bottom", "components": ["x", "y"]},
+           {"type": "velocity", "region": {"box": [0.3 * L, 0.7 * L, 0.9 * L, L]}, "component": "y", "value": 0.5,
+            "name": "grip"}]
+    case = case_with(bc=bcs, cutout=[CIRCLE], solver={"kind": "dynamic", "dt": 2e-9, "steps": 40, "history_every": 10})
+    result = run(case)
+    grip = result.model.loads.condition("grip")
+    assert np.array_equal(result.model.loads.driven[1], grip.mask) and np.all(result.model.loads.no_fail[grip.mask])
+    pulled = result.history["reaction_grip_y"]
+    held = result.history["reaction_bottom_y"]
+    assert pulled[-1] < 0  # the plate holds the grip back
+    # after 80 ns the P wave (3.4 km/s) has run 0.27 mm of the 0.9 mm to the base: nothing there yet
+    assert abs(held[-1]) < 1e-6 * abs(pulled[-1])
+    # the driven nodes moved as prescribed
+    index = np.flatnonzero(grip.mask[result.model.lattice.exists])  # result arrays: existing nodes in grid order
+    assert np.allclose(result.u[index, 1], 0.5 * 40 * 2e-9)
