@@ -479,3 +479,12 @@ def test_dynamic_run_with_a_driven_region_records_its_reaction():
     # the driven nodes moved as prescribed
     index = np.flatnonzero(grip.mask[result.model.lattice.exists])  # result arrays: existing nodes in grid order
     assert np.allclose(result.u[index, 1], 0.5 * 40 * 2e-9)
+
+
+def test_force_on_prescribed_nodes_is_an_error():
+    bcs = [{"type": "fixed", "region": {"box": [0, L, 0.8 * L, L]}, "components": ["y"]},
+           {"type": "force", "region": {"box": [0.4 * L, 0.6 * L, 0.9 * L, L]}, "component": "y", "value": 1.0}]
+    with pytest.raises(CaseError, match=r"bc\.1: loads nodes whose u_y another condition prescribes"):
+        build_model(case_with(bc=bcs))
+    bcs[1]["component"] = "x"  # another component: fine
+    assert build_model(case_with(bc=bcs)).loads.body_force[0].sum() > 0
