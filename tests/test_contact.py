@@ -330,3 +330,39 @@ def test_contact_run_resumes_bit_for_bit(tmp_path):
     resumed = run(case, out, resume=True)
     assert resumed.summary["resumed_from_step"] == 300
     assert assert_same_results(tmp_path / "straight", out) > 30
+
+
+SPLIT = {
+    "plate": {"lx": 0.04, "ly": 0.02, "thickness": 0.01},
+    "grid": {"nx": 40, "ny": 20},
+    "material": {"model": "isotropic"},
+    "solver": {"kind": "dynamic", "dt": 1.0e-7, "steps": 1000, "breaking": False, "history_every": 10},
+    # a cut through the whole plate: two halves with no bond between them
+    "precrack": [{"start": [0.02, -0.001], "end": [0.02, 0.021]}],
+    "indenter": [{"shape": "flat", "center": [0.04, 0.01], "width": 0.03, "depth": 0.01, "velocity": [-5.0, 0.0],
+                  "ramp": 1e-5}],
+}
+
+
+@pytest.mark.parametrize("self_contact", [False, True])
+def test_ice_ice_contact_pushes_the_unbonded_half(self_contact):
+    data = copy.deepcopy(SPLIT)
+    data["contact"] = {"self_contact": self_contact}
+    res = run(case_from_dict(data))
+    real = res.region == 0
+    left = real & (res.x[:, 0] < 0.02)
+    right = real & (res.x[:, 0] > 0.02)
+    p_left = RHO * res.model.lattice.volume * res.v[left, 0].sum()
+    p_total = RHO * res.model.lattice.volume * res.v[real, 0].sum()
+    impulse = res.history["indenter_0_impulse_x"][-1]
+    assert p_total == pytest.approx(impulse, rel=1e-9)  # ice-ice forces are internal
+    gap = (res.x[left, 0] + res.u[left, 0]).max() - (res.x[right, 0] + res.u[right, 0]).min()  # < 0: apart
+    rc = 0.9 * res.model.lattice.dx
+    if not self_contact:
+        assert abs(p_left) < 1e-9 * abs(impulse) and gap > -0.5 * rc  # nothing holds the halves apart
+    else:
+        assert res.model.contact.self_distance == pytest.approx(rc)
+        assert p_left < -0.2 * abs(impulse)  # the pushed half passed on a good share of its momentum
+        assert gap < -0.5 * rc  # no node of one half went half a contact radius into the other
+        assert res.summary["energy_balance_error"] <= 0.01
+        assert res.history["self_contact_energy"].max() > 0

@@ -486,3 +486,42 @@ def quasistatic_main(quick: bool = False, as_json: bool = False, sizes: list[int
               f"{r['factorisations']} ({r['factor_seconds']:.1f}) | {r['solves_per_second']:.2f} | "
               f"{r['bond_updates_per_second'] / 1e6:.1f} | {r['broken_bonds']} | {r['complete_failure']} |")
     return 0
+
+
+def self_contact_cost(n: int = 400, steps: int = 2500, repeats: int = 5) -> dict:
+    """Cost of ice-ice contact per step against the bond force evaluation.
+
+    Runs the fracture case at N with ``contact.self_contact = true`` for
+    ``steps`` steps (so cracks exist), then times, in alternation and best of
+    ``repeats`` x 10 calls, the bond force evaluation and the contact pass
+    (cell list of the nodes with a broken bond, their refresh every 10th call
+    included) on the final state.
+    """
+    from .case import load_case
+    from .contact import ContactForce
+    from .kernels import numba_threads
+    from .model import build_model
+    from .solvers import ForceField, solve_dynamic
+
+    case = load_case(case_path(), [f"grid.nx={n}", f"grid.ny={n}", "contact.self_contact=true"])
+    model = build_model(case)
+    res = solve_dynamic(model, dt=case.solver.dt, steps=steps, history_every=100, quiet=True)
+    field = ForceField(model, linear=False, breaking=True)
+    contact = ContactForce(model.contact, model.lattice.shape)
+    best_bond = best_contact = float("inf")
+    with numba_threads(field.threads):
+        field.evaluate(res.u)
+        contact.apply(res.u, res.v, 0.0, field.force)
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            for _ in range(10):
+                field.evaluate(res.u, energy=False)
+            best_bond = min(best_bond, (time.perf_counter() - t0) / 10)
+            t0 = time.perf_counter()
+            for _ in range(10):
+                contact.apply(res.u, res.v, case.solver.dt, field.force)
+            best_contact = min(best_contact, (time.perf_counter() - t0) / 10)
+    reset_bonds(model)
+    return {"n": n, "broken_bonds": int(res.history["broken_bonds"][-1]), "contact_nodes": int(len(contact.cand_iy)),
+            "bond_force_ms": best_bond * 1e3, "self_contact_ms": best_contact * 1e3,
+            "self_contact_to_bond_force": best_contact / best_bond}

@@ -36,13 +36,19 @@ from dataclasses import dataclass
 import numpy as np
 
 from .case import Case, CaseError
-from .kernels.contact import ROW_FIELDS, contact_forces
+from .kernels.contact import ROW_FIELDS, contact_forces, self_contact_forces
 from .rigid import CIRCLE, Indenter, indenters_of
 
 #: default contact distance in grid spacings
 DISTANCE_FACTOR = 0.5
 #: the default penalty stops an unbonded node arriving at the approach speed within d_c / SPEED_MARGIN
 SPEED_MARGIN = 4.0
+#: ice-ice contact: default radius in grid spacings (Peridigm's short-range force uses 0.9 dx) ...
+SELF_DISTANCE_FACTOR = 0.9
+#: ... and the penalty per pair, k / SELF_PAIRS: SELF_PAIRS close partners together add k
+SELF_PAIRS = 8
+#: the nodes taking part in ice-ice contact (those with a broken bond) are found every SELF_REFRESH steps
+SELF_REFRESH = 10
 
 
 @dataclass(frozen=True)
@@ -75,19 +81,31 @@ class ContactSetup:
     volume: float
     thickness: float
     density: float
+    self_contact: bool = False
+    self_distance: float = 0.0
+    lattice: object = None  # for ice-ice contact: the lattice and the (live) bond set
+    bonds: object = None
+
+    @property
+    def penalties(self) -> int:
+        """How many times k adds to a node's stiffness: once for the indenters, once (as
+        SELF_PAIRS pairs of k / SELF_PAIRS) for ice-ice contact."""
+        return int(bool(self.indenters)) + int(self.self_contact)
 
     def stable_time_step(self, density: float) -> float:
-        """sqrt(2 rho / (K + k)) (s): the Silling-Askari bound with the penalty added."""
-        return math.sqrt(2.0 * density / (self.bond_stiffness + self.stiffness))
+        """sqrt(2 rho / (K + p k)) (s): the Silling-Askari bound with the penalties added (p = :attr:`penalties`)."""
+        return math.sqrt(2.0 * density / (self.bond_stiffness + self.penalties * self.stiffness))
 
     def time_step_error(self, dt: float, density: float) -> str | None:
         """Why ``dt`` is too large with this contact (a message naming the key), or None."""
         bound = self.stable_time_step(density)
         bond_bound = math.sqrt(2.0 * density / self.bond_stiffness)
         if bound < dt <= bond_bound:
-            k_max = 2.0 * density / dt ** 2 - self.bond_stiffness
+            p = self.penalties
+            k_max = (2.0 * density / dt ** 2 - self.bond_stiffness) / p
+            form = "k" if p == 1 else f"{p} k"
             return (f"contact.stiffness: {self.stiffness:.4g} N/m^4 makes solver.dt = {dt:.4g} s unstable: with "
-                    f"contact the bound is sqrt(2 rho / (K + k)) = {bound:.4g} s (K = {self.bond_stiffness:.4g} N/m^4, "
+                    f"contact the bound is sqrt(2 rho / (K + {form})) = {bound:.4g} s (K = {self.bond_stiffness:.4g} N/m^4, "
                     f"the bonds' node stiffness); choose contact.stiffness <= {k_max:.3g} or solver.dt <= {bound:.3g}")
         for ind in self.indenters:
             step = float(np.hypot(*ind.velocity)) * dt
@@ -106,15 +124,17 @@ def approach_speed(case: Case) -> float:
     return v_ind + v_ice + v_edge
 
 
-def build_contact(case: Case, lattice, bond_time_step: float, density: float) -> ContactSetup | None:
-    """The contact of ``case`` on ``lattice`` (None without indenters).
+def build_contact(case: Case, lattice, bond_time_step: float, density: float, bonds=None) -> ContactSetup | None:
+    """The contact of ``case`` on ``lattice`` (None without indenters and ice-ice contact);
+    ``bonds`` (the model's bond set) is needed for ice-ice contact.
 
     Raises :class:`CaseError` when a body lies within the contact distance of
     a node at t = 0, or when a given penalty is too soft for the approach speed.
     """
-    if not case.indenter:
-        return None
     spec = case.contact
+    self_contact = spec is not None and spec.self_contact
+    if not case.indenter and not self_contact:
+        return None
     dx = lattice.dx
     distance = float(spec.distance) if spec is not None and spec.distance is not None else DISTANCE_FACTOR * dx
     bond_k = 2.0 * density / bond_time_step ** 2
@@ -147,7 +167,10 @@ def build_contact(case: Case, lattice, bond_time_step: float, density: float) ->
                         mu=float(spec.mu) if spec is not None else 0.0, bond_stiffness=bond_k, approach_speed=v_a,
                         active=np.ascontiguousarray(real, dtype=np.uint8), x_first=float(x[0, 0]),
                         y_first=float(y[0, 0]), dx=dx, volume=lattice.volume, thickness=p.thickness,
-                        density=density)
+                        density=density, self_contact=self_contact,
+                        self_distance=(float(spec.self_distance) if self_contact and spec.self_distance is not None
+                                       else SELF_DISTANCE_FACTOR * dx),
+                        lattice=lattice if self_contact else None, bonds=bonds if self_contact else None)
 
 
 def contact_info(setup: ContactSetup) -> dict:
@@ -187,6 +210,15 @@ class ContactForce:
         self.friction = 0.0                   # energy lost to friction (J)
         self.last = np.zeros((n, 8))          # last totals: fx, fy, count, energy, friction power, tmin, tmax, dmin
         self.min_distance = np.full(n, np.inf)  # smallest signed node distance seen (m)
+        self.calls = 0                          # apply calls (the ice-ice candidates refresh by it)
+        self.self_energy = 0.0                  # ice-ice contact energy at the last call (J)
+        self.cand_iy = np.zeros(0, dtype=np.int64)  # ice-ice contact: nodes with a broken bond
+        self.cand_ix = np.zeros(0, dtype=np.int64)
+        if setup.self_contact:
+            st = setup.lattice.stencil
+            self._reach = int(max(np.abs(st.di).max(), np.abs(st.dj).max()))
+            self._lut = np.full((2 * self._reach + 1, 2 * self._reach + 1), -1, dtype=np.int64)
+            self._lut[st.dj + self._reach, st.di + self._reach] = np.arange(st.size)
 
     def apply(self, u: np.ndarray, v: np.ndarray, t: float, force: np.ndarray) -> float:
         """Add the contact force densities at time ``t`` (s) for displacements ``u`` and
@@ -220,14 +252,33 @@ class ContactForce:
             self.f_prev[i], self.s_prev[i] = f, disp
             self.last[i] = out
             self.min_distance[i] = min(self.min_distance[i], out[7])
+        if s.self_contact:
+            if self.calls % SELF_REFRESH == 0:
+                self._refresh_candidates()
+            self.self_energy = vol * self_contact_forces(
+                u[0], u[1], self.cand_iy, self.cand_ix, s.x_first, s.y_first, s.dx, s.self_distance,
+                s.stiffness / SELF_PAIRS, s.bonds.code, self._lut, self._reach, force[0], force[1])
+        self.calls += 1
         self.t_prev = t
         self.started = 1.0
         return work
 
+    def _refresh_candidates(self) -> None:
+        """The real nodes with at least one broken bond: those that may touch unbonded ice."""
+        from .kernels.bond_state import damage
+
+        s = self.setup
+        iy, ix = np.nonzero((damage(s.lattice, s.bonds) > 0.0) & (s.active != 0))
+        self.cand_iy, self.cand_ix = iy.astype(np.int64), ix.astype(np.int64)
+
     def __call__(self, model, state) -> dict:
         """History entries (see README 'Ice against structures')."""
         s = self.setup
-        row = {"contact_energy": float(self.last[:, 3].sum()) * s.volume, "friction_dissipated": self.friction}
+        row = {"contact_energy": float(self.last[:, 3].sum()) * s.volume + self.self_energy,
+               "friction_dissipated": self.friction}
+        if s.self_contact:
+            row["self_contact_energy"] = self.self_energy
+            row["self_contact_candidates"] = int(len(self.cand_iy))
         for i, ind in enumerate(s.indenters):
             key = f"indenter_{i}_"
             f = self.f_prev[i]
@@ -245,12 +296,17 @@ class ContactForce:
     def checkpoint_state(self) -> dict:
         return {"t_prev": self.t_prev, "started": self.started, "s_prev": self.s_prev.copy(),
                 "f_prev": self.f_prev.copy(), "impulse": self.impulse.copy(), "work": self.work.copy(),
-                "friction": self.friction, "last": self.last.copy(), "min_distance": self.min_distance.copy()}
+                "friction": self.friction, "last": self.last.copy(), "min_distance": self.min_distance.copy(),
+                "calls": self.calls, "self_energy": self.self_energy, "cand_iy": self.cand_iy.copy(),
+                "cand_ix": self.cand_ix.copy()}
 
     def restore_state(self, d: dict) -> None:
         self.t_prev, self.started, self.friction = float(d["t_prev"]), float(d["started"]), float(d["friction"])
         for name in ("s_prev", "f_prev", "impulse", "work", "last", "min_distance"):
             getattr(self, name)[...] = np.asarray(d[name])
+        self.calls, self.self_energy = int(d["calls"]), float(d["self_energy"])
+        self.cand_iy = np.asarray(d["cand_iy"], dtype=np.int64)
+        self.cand_ix = np.asarray(d["cand_ix"], dtype=np.int64)
 
 
 # --------------------------------------------------------------------------- measures
@@ -270,6 +326,8 @@ def contact_measures(setup: ContactSetup, history: dict, dt: float, history_ever
     every step (0 if none); ``first_contact_time`` (s).  The first indenter's
     measures are also top-level keys.
     """
+    if not setup.indenters:
+        return {}
     t = np.asarray(history["time"], dtype=float)
     steps = np.asarray(history["step"])
     per = []

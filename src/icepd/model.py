@@ -234,7 +234,7 @@ def build_model(case: Case) -> Model:
     segments = [(tuple(pc.start), tuple(pc.end)) for pc in case.precrack]
     bonds = bondlib.build_bonds(lattice, law, segments, loads.no_fail)
     check_precracks_cut(case, lattice, bonds)
-    contact = build_contact(case, lattice, bondlib.stable_time_step(lattice, bonds, m.density), m.density)
+    contact = build_contact(case, lattice, bondlib.stable_time_step(lattice, bonds, m.density), m.density, bonds)
     return Model(contact=contact, case=case, lattice=lattice, bonds=bonds, loads=loads, density=m.density,
                  polycrystal=polycrystal, grain=grain, grain_direction=grain_direction, constants=constants,
                  build_seconds=time.perf_counter() - t_build, build_compile_seconds=jit_seconds(t_build))

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit, prange
 
 #: columns of the per-row work array ``rows`` (NY, ROW_FIELDS): sums of fx, fy, count,
@@ -169,3 +170,95 @@ def contact_forces(ux, uy, vx, vy, active, x_first, y_first, dx, kind, circle, v
         tmax = max(tmax, rows[iy, 6])
         dmin = min(dmin, rows[iy, 7])
     return sfx, sfy, count, energy, friction, tmin, tmax, dmin
+
+
+@njit(cache=True, boundscheck=False)
+def _cell_sort(px, py, h, xmin, ymin, ncx, ncy, cell, start, items):
+    """Counting sort of the points into square cells of side ``h``: the points of cell c are
+    ``items[start[c]:start[c + 1]]``; ``cell`` (M,) gets each point's cell."""
+    m = px.shape[0]
+    for c in range(ncx * ncy + 1):
+        start[c] = 0
+    for i in range(m):
+        cx = min(ncx - 1, int((px[i] - xmin) / h))
+        cy = min(ncy - 1, int((py[i] - ymin) / h))
+        cell[i] = cy * ncx + cx
+        start[cell[i] + 1] += 1
+    for c in range(ncx * ncy):
+        start[c + 1] += start[c]
+    fill = start[:-1].copy()
+    for i in range(m):
+        items[fill[cell[i]]] = i
+        fill[cell[i]] += 1
+
+
+@njit(parallel=True, cache=True, boundscheck=False)
+def _self_pairs(px, py, iy_of, ix_of, cell, start, items, ncx, ncy, rc, k, code, lut, reach, fx, fy, energy):
+    m = px.shape[0]
+    for i in prange(m):
+        ci = cell[i]
+        cx = ci % ncx
+        cy = ci // ncx
+        gx = 0.0
+        gy = 0.0
+        e = 0.0
+        for ny_ in range(max(0, cy - 1), min(ncy, cy + 2)):
+            for nx_ in range(max(0, cx - 1), min(ncx, cx + 2)):
+                c = ny_ * ncx + nx_
+                for q in range(start[c], start[c + 1]):
+                    j = items[q]
+                    if j == i:
+                        continue
+                    ex = px[i] - px[j]
+                    ey = py[i] - py[j]
+                    d2 = ex * ex + ey * ey
+                    if d2 >= rc * rc:
+                        continue
+                    di = ix_of[j] - ix_of[i]
+                    dj = iy_of[j] - iy_of[i]
+                    if abs(di) <= reach and abs(dj) <= reach:
+                        s = lut[dj + reach, di + reach]
+                        if s >= 0 and code[s, iy_of[i], ix_of[i]] != 0:
+                            continue  # still bonded: the bond carries this pair
+                    d = math.sqrt(d2)
+                    g = rc - d
+                    if d > 0.0:
+                        gx += k * g * ex / d
+                        gy += k * g * ey / d
+                    e += 0.25 * k * g * g  # half of the pair's k g^2 / 2 on each side
+        fx[iy_of[i], ix_of[i]] += gx
+        fy[iy_of[i], ix_of[i]] += gy
+        energy[i] = e
+
+
+@njit(cache=True, boundscheck=False)
+def self_contact_forces(ux, uy, iy_of, ix_of, x_first, y_first, dx, rc, k, code, lut, reach, fx, fy):
+    """Ice-ice contact: the nodes ``(iy_of, ix_of)`` (M,) (those with a broken bond) repel
+    each other when closer than ``rc`` and not bonded: force density ``k (rc - d)`` along the
+    line between them, on both.  Neighbours come from a cell list (cells of side rc) on the
+    current positions.  ``lut`` ((2 reach + 1)^2) maps a grid offset (dj, di) to its stencil
+    index (or -1); a pair is bonded when ``code[s, iy, ix] != 0``.  Adds to ``fx, fy``;
+    returns the contact energy density sum (times the node volume: J)."""
+    m = iy_of.shape[0]
+    if m < 2:
+        return 0.0
+    px = np.empty(m)
+    py = np.empty(m)
+    for i in range(m):
+        px[i] = x_first + ix_of[i] * dx + ux[iy_of[i], ix_of[i]]
+        py[i] = y_first + iy_of[i] * dx + uy[iy_of[i], ix_of[i]]
+    xmin = px.min()
+    ymin = py.min()
+    ncx = max(1, min(4096, int((px.max() - xmin) / rc) + 1))
+    ncy = max(1, min(4096, int((py.max() - ymin) / rc) + 1))
+    h = max(rc, (px.max() - xmin) / ncx * (1.0 + 1e-12), (py.max() - ymin) / ncy * (1.0 + 1e-12))
+    cell = np.empty(m, dtype=np.int64)
+    start = np.empty(ncx * ncy + 1, dtype=np.int64)
+    items = np.empty(m, dtype=np.int64)
+    _cell_sort(px, py, h, xmin, ymin, ncx, ncy, cell, start, items)
+    energy = np.empty(m)
+    _self_pairs(px, py, iy_of, ix_of, cell, start, items, ncx, ncy, rc, k, code, lut, reach, fx, fy, energy)
+    total = 0.0
+    for i in range(m):
+        total += energy[i]
+    return total

@@ -16,6 +16,7 @@ from typing import Callable, Sequence
 import numpy as np
 
 from ..case import CaseError
+from ..checkpoint import named_participants
 from ..contact import ContactForce
 from ..model import Model
 from ..kernels import numba_threads
@@ -159,7 +160,7 @@ def solve_dynamic(model: Model, *, dt: float, steps: int, linear: bool = False, 
     first = 1  # the first step this call integrates
     # what a checkpoint holds besides the scalars: arrays changed in place, participants with state
     state_arrays = {"u": u, "v": v, "code": model.bonds.code, **({"u_single": u_single} if single else {})}
-    participants = {f"observer_{i}": obs for i, obs in enumerate(observers)}
+    participants = named_participants(observers)
     resume = checkpoint.state if checkpoint is not None else None
     if resume is not None:  # continue after the checkpoint's step: its u, v, codes and accumulators
         checkpoint.restore({**state_arrays, **({"force_driven": force_driven} if ramped else {})}, participants)
