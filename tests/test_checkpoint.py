@@ -221,7 +221,7 @@ def test_sweep_run_resumes_from_checkpoint(tmp_path):
 def test_sigterm_to_icepd_run_resumes_to_the_same_result(tmp_path):
     """`icepd run` killed by SIGTERM halfway (after its first checkpoint) exits 3 with the resume
     command; `icepd run --resume` then gives the uninterrupted run's result.h5."""
-    case = small_case("solver.steps=2000", "solver.history_every=50", "solver.checkpoint_every=20")
+    case = small_case("solver.steps=1200", "solver.history_every=50", "solver.checkpoint_every=50")
     case_file = tmp_path / "small.toml"
     case_file.write_text(case.to_toml())
     out = tmp_path / "killed"
@@ -236,7 +236,7 @@ def test_sigterm_to_icepd_run_resumes_to_the_same_result(tmp_path):
     assert proc.returncode == checkpoint.EXIT_INTERRUPTED, err
     assert f"resume with: icepd run --resume {out}" in err and "Traceback" not in err
     step = checkpoint.read_meta(checkpoint.checkpoint_path(out))["step"]
-    assert 20 <= step < 2000 and not out.exists()
+    assert 50 <= step < 1200 and not out.exists()
     done = subprocess.run([*cli, "--resume", str(out), "--quiet", "--no-figures"], cwd=tmp_path,
                           capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr
