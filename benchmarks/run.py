@@ -13,6 +13,11 @@ Writes ``benchmarks/results.json`` and prints:
 and the run's peak memory against N = 100 ... 2000 (``benchmarks/memory.py``,
 one process per size; writes ``benchmarks/memory.json``).
 
+``--cold-start`` instead times the README's main job, ``icepd run
+cases/fracture.toml``, from an empty numba cache and then warm, with and
+without figures (``benchmarks/cold_start.py``; writes
+``benchmarks/cold_start.json``).
+
 Options: ``--quick`` (small sizes, for a smoke test), ``--passes K`` (repeat
 everything K times, keep the fastest of each measurement), ``--run-case`` (also
 time ``icepd run cases/fracture.toml`` at N = 400, 2500 steps, in a
@@ -274,6 +279,21 @@ def memory_scaling(say) -> int:
     return 0
 
 
+def cold_start(say, rounds: int) -> int:
+    """Cold and warm ``icepd run cases/fracture.toml`` (:mod:`benchmarks.cold_start`), each cold run
+    with a fresh numba cache directory of its own."""
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    import cold_start as cs
+
+    res = cs.measure(rounds=rounds, say=say)
+    res["command"] = "python benchmarks/run.py --cold-start" + (f" --passes {rounds}" if rounds > 1 else "")
+    out = ROOT / "benchmarks" / "cold_start.json"
+    out.write_text(json.dumps(res, indent=2) + "\n")
+    print(cs.table(res))
+    print(f"written {out}")
+    return 0
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help="small sizes (smoke test)")
@@ -283,10 +303,14 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results.json"))
     ap.add_argument("--memory", action="store_true", help="only the model build's memory and time against N, "
                     "100 ... 2000 (benchmarks/memory.py; writes benchmarks/memory.json)")
+    ap.add_argument("--cold-start", action="store_true", help="only icepd run cases/fracture.toml from an empty "
+                    "numba cache, then warm (benchmarks/cold_start.py; writes benchmarks/cold_start.json)")
     args = ap.parse_args(argv)
     say = lambda msg: print(msg, file=sys.stderr, flush=True)  # noqa: E731
     if args.memory:
         return memory_scaling(say)
+    if args.cold_start:
+        return cold_start(say, max(1, args.passes))
 
     passes = []
     for k in range(max(1, args.passes)):

@@ -104,6 +104,7 @@ CASE_ERRORS = [
      [], "no_fail.0"),
     ("static-without-load", edit('kind = "dynamic"', 'kind = "static"'), [], "bc"),
     ("not-toml", "[plate\nlx = 1", [], "not valid TOML"),
+    ("name-escapes-runs", edit('name = "tiny"', 'name = "../../escape"'), [], "name"),  # the default runs/NAME
     # --set overrides
     ("set-no-equals", TINY, ["--set", "grid.nx"], "grid.nx"),
     ("set-empty-key", TINY, ["--set", "=5"], "--set"),
@@ -119,7 +120,8 @@ CASE_ERRORS = [
 ]
 
 
-RUN_ONLY = {"dt-unstable"}
+RUN_ONLY = {"dt-unstable": "icepd info reports the stable time step instead of refusing",
+            "name-escapes-runs": "icepd info writes no run directory"}
 
 
 def write(tmp_path, text, name="case.toml"):
@@ -147,7 +149,7 @@ def check(capsys, code, key):
 @pytest.mark.parametrize("command", ["run", "info"])
 def test_bad_case(tmp_path, capsys, monkeypatch, name, text, extra, key, command):
     if command == "info" and name in RUN_ONLY:
-        pytest.skip("icepd info reports the stable time step instead of refusing")
+        pytest.skip(RUN_ONLY[name])
     monkeypatch.chdir(tmp_path)
     case = write(tmp_path, text)
     before = sorted(p.name for p in tmp_path.iterdir())
@@ -190,6 +192,8 @@ def file_cases(tmp_path):
     fake = tmp_path / "fake_run"
     fake.mkdir()
     (fake / "result.h5").write_text("not HDF5\n")
+    (tmp_path / "grains.csv").write_bytes(b"x,y,theta\n\xff\xfe\n")
+    grains_case = write(tmp_path, edit("count = 3", 'file = "grains.csv"', ICE), "grains_case.toml")
     sweep = tmp_path / "sweeps"
     sweep.mkdir()
     (sweep / "binary.toml").write_bytes(b"\xff\xfe\xfa")
@@ -226,6 +230,7 @@ def file_cases(tmp_path):
         ("info-plot-folder", ["info", str(good), "--plot", str(tmp_path / "nowhere" / "setup.png")], "nowhere"),
         ("info-plot-directory", ["info", str(good), "--plot", str(tmp_path / "adir.toml")], "adir.toml"),
         ("sweep-out-file", ["sweep", str(sweep / "ok.toml"), "--out", str(tmp_path / "afile")], "afile"),
+        ("grains-file-not-utf8", ["run", str(grains_case), "--out", str(tmp_path / "g")], "grains.file"),
     ]
     rows += [(f"sweep-{stem}", ["sweep", str(sweep / f"{stem}.toml")], key) for stem, key in [
         ("unknown", "foo"), ("no-case", "case"), ("empty-params", "parameters"), ("follow", "follow.grid.ny"),
@@ -239,7 +244,7 @@ FILE_IDS = [  # the ids of file_cases (checked there)
     "sweep-not-utf8", "sweep-workers", "unknown-command", "unknown-option", "bench-sizes",
     "sweep-unknown", "sweep-no-case", "sweep-empty-params", "sweep-follow", "sweep-follow-type",
     "sweep-bad-run-key", "sweep-bad-run-value", "info-plot-format", "info-plot-folder", "info-plot-directory",
-    "sweep-out-file"]
+    "sweep-out-file", "grains-file-not-utf8"]
 
 
 @pytest.mark.parametrize("which", FILE_IDS)

@@ -229,3 +229,19 @@ def test_cli_exit_2_without_run_directory(tmp_path, capsys):
     assert status == 2
     assert "solver.kinematics" in capsys.readouterr().err
     assert not out.exists()
+
+
+@pytest.mark.parametrize("cascade", ["global", "local"])
+def test_every_step_ends_without_an_overstretched_bond(cascade):
+    """Both cascade modes end in an equilibrium where no intact bond is over its critical stretch."""
+    from icepd.solvers.quasistatic import solve_quasistatic
+    from icepd.solvers.stiffness import bond_list
+
+    case = center_crack(30, f"solver.cascade={cascade}")
+    model = build_model(case)
+    res = solve_quasistatic(model, load_steps=10, stop_force_fraction=0.0, cascade=cascade)
+    bonds = bond_list(model)  # the bonds intact at the end
+    u = np.stack([res.u[0].ravel(), res.u[1].ravel()], axis=1).ravel()
+    ratio = (bonds.B @ u) / bonds.length / bonds.s0
+    assert ratio.max() < 1.0 - 0.5 * case.solver.break_band
+    assert res.summary["unstable_steps"] and res.history["broken_interior"][-1] > 0

@@ -420,15 +420,38 @@ def test_edge_whose_layers_are_all_cut_away_is_an_error():
         build_model(case_with(bc=bcs, cutout=[strip]))
 
 
-def test_setup_plot_draws_cutouts_and_regions(tmp_path):
-    pytest.importorskip("matplotlib")
-    from icepd.plot import plot_setup
+def test_clip_outside_keeps_exactly_the_parts_outside():
+    from icepd.geometry import clip_outside
 
-    bcs = [{"type": "fixed", "region": {"disc": [0.1 * L, 0.0, 0.1 * L]}, "components": ["y"], "name": "support"},
+    rng = np.random.default_rng(1)
+    segs = rng.uniform(0, L, (200, 2, 2))
+    circle, box = Circle((0.4 * L, 0.5 * L), 0.2 * L), rectangle(0.5 * L, 0.9 * L, 0.1 * L, 0.3 * L)
+    out = clip_outside(segs, [circle, box])
+    mid = out.mean(axis=1)
+    assert not np.any(circle.contains(mid[:, 0], mid[:, 1], 1e-12) | box.contains(mid[:, 0], mid[:, 1], 1e-12))
+    inside = sum(circle_chord(a, b, circle.center, circle.radius) for a, b in segs)  # the shapes are disjoint
+    in_box = sum(convex_chord(a, b, box.vertices) for a, b in segs)
+    length = lambda s: float(np.sum(np.hypot(*(s[:, 1] - s[:, 0]).T)))  # noqa: E731
+    assert length(out) == pytest.approx(length(segs) - inside - in_box, rel=1e-9)
+
+
+def test_setup_and_run_figures_with_holes_and_grains(tmp_path):
+    pytest.importorskip("matplotlib")
+    from icepd.plot import plot_run_dir, plot_setup
+    from icepd.runner import run
+
+    bcs = [{"type": "fixed", "region": {"disc": [0.1 * L, 0.0, 0.1 * L]}, "components": ["x", "y"], "name": "support"},
+           {"type": "fixed", "region": {"disc": [0.9 * L, 0.0, 0.1 * L]}, "components": ["y"]},
            {"type": "force", "region": {"box": [0.4 * L, 0.6 * L, 0.9 * L, L]}, "component": "y", "value": -1.0}]
-    model = build_model(case_with(bc=bcs, cutout=[CIRCLE]))
+    case = case_with(bc=bcs, cutout=[CIRCLE], material={"model": "ice"}, grains={"count": 5, "seed": 2},
+                     solver={"kind": "static", "kinematics": "linear", "tolerance": 1e-5})
+    model = build_model(case)
     path = plot_setup(model, tmp_path / "setup.png")
     assert path.stat().st_size > 10_000
+    result = run(case, tmp_path / "run", model=model)
+    assert result.summary["converged"]
+    assert len(result.x) == model.lattice.exists.sum() < N * N
+    assert {p.name for p in plot_run_dir(tmp_path / "run")} >= {"damage.png"}
 
 
 def test_fem_validation_refuses_cutouts():
@@ -436,3 +459,32 @@ def test_fem_validation_refuses_cutouts():
 
     with pytest.raises(CaseError, match=r"^cutout: validation against FEM"):
         check_case(case_with(cutout=[CIRCLE]))
+
+
+def test_dynamic_run_with_a_driven_region_records_its_reaction():
+    from icepd.runner import run
+
+    bcs = [{"type": "fixed", "edge": "bottom", "components": ["x", "y"]},
+           {"type": "velocity", "region": {"box": [0.3 * L, 0.7 * L, 0.9 * L, L]}, "component": "y", "value": 0.5,
+            "name": "grip"}]
+    case = case_with(bc=bcs, cutout=[CIRCLE], solver={"kind": "dynamic", "dt": 2e-9, "steps": 40, "history_every": 10})
+    result = run(case)
+    grip = result.model.loads.condition("grip")
+    assert np.array_equal(result.model.loads.driven[1], grip.mask) and np.all(result.model.loads.no_fail[grip.mask])
+    pulled = result.history["reaction_grip_y"]
+    held = result.history["reaction_bottom_y"]
+    assert pulled[-1] < 0  # the plate holds the grip back
+    # after 80 ns the P wave (3.4 km/s) has run 0.27 mm of the 0.9 mm to the base: nothing there yet
+    assert abs(held[-1]) < 1e-6 * abs(pulled[-1])
+    # the driven nodes moved as prescribed
+    index = np.flatnonzero(grip.mask[result.model.lattice.exists])  # result arrays: existing nodes in grid order
+    assert np.allclose(result.u[index, 1], 0.5 * 40 * 2e-9)
+
+
+def test_force_on_prescribed_nodes_is_an_error():
+    bcs = [{"type": "fixed", "region": {"box": [0, L, 0.8 * L, L]}, "components": ["y"]},
+           {"type": "force", "region": {"box": [0.4 * L, 0.6 * L, 0.9 * L, L]}, "component": "y", "value": 1.0}]
+    with pytest.raises(CaseError, match=r"bc\.1: loads nodes whose u_y another condition prescribes"):
+        build_model(case_with(bc=bcs))
+    bcs[1]["component"] = "x"  # another component: fine
+    assert build_model(case_with(bc=bcs)).loads.body_force[0].sum() > 0

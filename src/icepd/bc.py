@@ -219,6 +219,11 @@ def build_loads(case: Case, lattice: Lattice) -> Loads:
         no_fail |= zone
     held |= ~lattice.exists[None]
     displaced &= ~held
+    prescribed = held | driven | displaced
+    for i, (bc, cond) in enumerate(zip(case.bc, conditions)):
+        if bc.type in ("traction", "force") and np.any(prescribed[AXIS[bc.component]][cond.mask]):
+            raise CaseError(f"bc.{i}: loads nodes whose u_{bc.component} another condition prescribes "
+                            "(the force there would be lost); keep force and prescribed nodes apart")
     return Loads(held=held, driven=driven & ~held & ~displaced, velocity=velocity, ramp=ramp, body_force=body,
                  no_fail=no_fail & lattice.exists, reaction_edges=tuple(dict.fromkeys(edges)),
                  displaced=displaced, displacement=np.where(displaced, displacement, 0.0),

@@ -448,9 +448,11 @@ def _check_consistency(case: Case) -> None:
              for c in (bc.components if bc.type == "fixed" else [bc.component])]
     if len(edges) != len(set(edges)):
         raise CaseError("bc: two boundary conditions prescribe the same component on the same edge")
+    from .case_shapes import check_cutout, check_node_sets
+
     for i, c in enumerate(case.cutout):
-        _check_cutout(c, f"cutout.{i}")
-    _check_node_sets(case)
+        check_cutout(c, f"cutout.{i}")
+    check_node_sets(case)
     for i, pc in enumerate(case.precrack):
         if pc.start == pc.end:
             raise CaseError(f"precrack.{i}.end: a pre-crack needs two distinct points")
@@ -541,7 +543,9 @@ def _check_bc(bc: BCSpec, where: str, solver_kind: str) -> None:
         raise CaseError(f"{where}: give exactly one of {where}.edge ({', '.join(EDGES)}) or {where}.region "
                         f"({{box = [xmin, xmax, ymin, ymax]}} or {{disc = [x, y, r]}}) for type = '{bc.type}'")
     if bc.region is not None:
-        _check_region(bc.region, f"{where}.region")
+        from .case_shapes import check_region
+
+        check_region(bc.region, f"{where}.region")
     if bc.type in BC_UNITS:
         if bc.component is None:
             raise CaseError(f"{where}.component: required for type = '{bc.type}'; 'x' or 'y'")
@@ -571,85 +575,6 @@ def _check_bc_names(bcs) -> None:
     for i, name in enumerate(names):
         if name in names[:i]:
             raise CaseError(f"bc.{i}.name: {name!r} is already the name of bc.{names.index(name)}; names must be unique")
-
-
-def _finite_numbers(v, n: int) -> bool:
-    return (isinstance(v, list) and len(v) == n
-            and all(isinstance(a, NUM) and not isinstance(a, bool) and math.isfinite(a) for a in v))
-
-
-def _check_region(region: dict, where: str) -> None:
-    """``{box = [xmin, xmax, ymin, ymax]}`` or ``{disc = [x, y, r]}`` (m)."""
-    if len(region) != 1 or next(iter(region)) not in ("box", "disc"):
-        raise CaseError(f"{where}: expected one key, box = [xmin, xmax, ymin, ymax] or disc = [x, y, r] (m), "
-                        f"got {sorted(region)}")
-    (kind, v), = region.items()
-    if kind == "box":
-        if not _finite_numbers(v, 4):
-            raise CaseError(f"{where}.box: must be four finite numbers [xmin, xmax, ymin, ymax] (m), got {v!r}")
-        if not (v[0] < v[1] and v[2] < v[3]):
-            raise CaseError(f"{where}.box: need xmin < xmax and ymin < ymax, got {v!r}")
-    else:
-        if not _finite_numbers(v, 3):
-            raise CaseError(f"{where}.disc: must be three finite numbers [x, y, r] (m), got {v!r}")
-        if not v[2] > 0:
-            raise CaseError(f"{where}.disc: the radius r must be > 0, got {v[2]!r}")
-
-
-def _check_cutout(c: CutoutSpec, where: str) -> None:
-    """The keys of the cut-out's shape are given, no others; the shape is not degenerate."""
-    needed = CUTOUT_KEYS[c.shape]
-    for key in needed:
-        if getattr(c, key) is None:
-            raise CaseError(f"{where}.{key}: required for shape = '{c.shape}'")
-    for key in sorted({k for keys in CUTOUT_KEYS.values() for k in keys} - set(needed)):
-        if getattr(c, key) is not None:
-            raise CaseError(f"{where}.{key}: not a key of shape = '{c.shape}' (its keys: {', '.join(needed)})")
-    if c.shape == "rectangle" and not (c.xmin < c.xmax and c.ymin < c.ymax):
-        raise CaseError(f"{where}: need xmin < xmax and ymin < ymax")
-    if c.shape == "polygon":
-        from .geometry import polygon_area, polygon_self_intersection
-
-        if len(c.vertices) < 3:
-            raise CaseError(f"{where}.vertices: a polygon needs at least 3 vertices, got {len(c.vertices)}")
-        for i, p in enumerate(c.vertices):
-            if not _finite_numbers(p, 2):
-                raise CaseError(f"{where}.vertices.{i}: must be a pair of finite numbers [x, y] (m), got {p!r}")
-        crossing = polygon_self_intersection(c.vertices)
-        if crossing is not None:
-            raise CaseError(f"{where}.vertices: the polygon intersects itself (edges {crossing[0]} and {crossing[1]}, "
-                            "edge i runs from vertex i to vertex i + 1)")
-        if polygon_area(c.vertices) == 0.0:
-            raise CaseError(f"{where}.vertices: the polygon has zero area")
-
-
-def _check_node_sets(case: Case) -> None:
-    """Cut-outs and condition regions against the real nodes, before any model is built.
-
-    Uses the same node positions ``((i + 1/2) dx, (j + 1/2) dx)`` and the same
-    geometry as the lattice (:mod:`icepd.geometry`).
-    """
-    if not case.cutout and not any(bc.region is not None for bc in case.bc):
-        return
-    import numpy as np
-
-    from . import geometry
-
-    dx, g = case.dx, case.grid
-    x, y = np.meshgrid((np.arange(g.nx) + 0.5) * dx, (np.arange(g.ny) + 0.5) * dx)
-    tol = geometry.TOLERANCE * dx
-    removed = np.zeros(x.shape, dtype=bool)
-    for i, c in enumerate(case.cutout):
-        inside = geometry.shape_of(c).contains(x, y, tol)
-        if not inside.any():
-            raise CaseError(f"cutout.{i}: removes no node of the plate (node centres at ((i + 1/2) dx, (j + 1/2) dx), "
-                            f"dx = {dx:.6g} m); for a cut of zero width use a [[precrack]]")
-        removed |= inside
-    if removed.all():
-        raise CaseError("cutout: the cut-outs remove every node of the plate")
-    for i, bc in enumerate(case.bc):
-        if bc.region is not None and not (geometry.region_mask(bc.region, x, y, tol) & ~removed).any():
-            raise CaseError(f"bc.{i}.region: selects no node of the plate")
 
 
 def _segment_meets_box(a, b, lx: float, ly: float) -> bool:

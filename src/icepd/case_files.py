@@ -95,14 +95,14 @@ def read_text_file(path: str | Path, what: str = "case file") -> str:
     missing, a directory, unreadable or not UTF-8 text."""
     path = Path(path)
     if path.is_dir():
-        raise CaseError(f"{path}: is a directory, expected a {what} (TOML)")
+        raise CaseError(f"{path}: is a directory, expected a {what}")
     if not path.is_file():
         raise CaseError(f"{path}: {what} not found")
     try:
         return path.read_bytes().decode("utf-8")
     except UnicodeDecodeError as exc:
         raise CaseError(f"{path}: not a UTF-8 text file (byte {exc.start}: {exc.reason}); "
-                        f"a {what} must be TOML text") from None
+                        f"expected a {what}") from None
     except OSError as exc:
         raise CaseError(f"{path}: cannot read the {what}: {exc.strerror or exc}") from None
 
@@ -118,7 +118,7 @@ def read_toml_file(path: str | Path, what: str = "case file") -> dict:
 
 def read_case_dict(path: str | Path) -> dict:
     """The raw dict of a case file (not validated)."""
-    return read_toml_file(path, "case file")
+    return read_toml_file(path, "case file (TOML)")
 
 
 def load_case(path: str | Path, overrides: Iterable[str] = ()) -> Case:
@@ -131,6 +131,10 @@ def load_case(path: str | Path, overrides: Iterable[str] = ()) -> Case:
             grains_file = Path(path).parent / grains_file
         if not grains_file.is_file():
             raise CaseError(f"grains.file: {grains_file} not found")
+        try:
+            read_text_file(grains_file, "grains file (CSV x,y,theta)")
+        except CaseError as exc:
+            raise CaseError(f"grains.file: {exc}") from None
         case = dataclasses.replace(case, grains=dataclasses.replace(case.grains, file=str(grains_file)))
     return case
 

@@ -116,7 +116,7 @@ def cmd_run(args) -> int:
         raise CaseError("case: a case file is required (or --resume RUN_DIR to continue a stopped run)")
     else:
         case = _load(args)
-        out = Path(args.out) if args.out else Path("runs") / case.name
+        out = Path(args.out) if args.out else default_out(case.name)
         _refuse_stopped_run(out, getattr(args, "overwrite", False))
         check_out_dir(out, args.overwrite)
     model = build_model(case)
@@ -171,6 +171,16 @@ def _print_crack_speeds(s: dict) -> None:
         big = max(jumps, key=lambda ev: ev["length"])
         print(f"  coalescence: {len(jumps)} jump(s) of the crack tip (damage ahead linking up, not a speed); "
               f"largest {big['length'] * 1e3:.2f} mm at {big['time'] * 1e6:.2f} us")
+
+
+def default_out(name: str, suffix: str = "") -> Path:
+    """``runs/NAME``: the run directory when no ``--out`` is given; NAME must be a plain name."""
+    from .case import CaseError
+
+    if not name or name in (".", "..") or any(c in name for c in "/\\\0"):
+        raise CaseError(f"name: {name!r} cannot name the run directory runs/NAME (no /, \\ or ..); "
+                        "choose another name or give --out")
+    return Path("runs") / f"{name}{suffix}"
 
 
 def check_figure_path(path: Path, flag: str) -> None:
@@ -302,7 +312,7 @@ def cmd_validate(args) -> int:
     from .validate import validate
 
     case = _load(args)
-    out = Path(args.out) if args.out else Path("runs") / f"{case.name}-validation"
+    out = Path(args.out) if args.out else default_out(case.name, "-validation")
     check_out_dir(out, args.overwrite)
     _announce_compile(args.quiet)
     report = validate(case, out, quiet=args.quiet)

@@ -83,6 +83,18 @@ class Circle:
         """(M,) bool: segment a-b (arrays (M,)) meets the open disc (deeper than ``tol``)."""
         return _segments_to_point(ax, ay, bx, by, *self.center) < self.radius - tol
 
+    def hits(self, ax, ay, bx, by) -> np.ndarray:
+        """(M, 2) parameters t in (0, 1) where segment a-b meets the circle (NaN: it does not)."""
+        dx, dy = bx - ax, by - ay
+        fx, fy = ax - self.center[0], ay - self.center[1]
+        a = dx * dx + dy * dy
+        b = 2.0 * (fx * dx + fy * dy)
+        c = fx * fx + fy * fy - self.radius ** 2
+        with np.errstate(invalid="ignore", divide="ignore"):
+            root = np.sqrt(b * b - 4.0 * a * c)  # NaN: the line misses the circle
+            t = np.stack([(-b - root) / (2.0 * a), (-b + root) / (2.0 * a)], axis=1)
+        return np.where((t > 0) & (t < 1), t, np.nan)
+
     def outline(self, n: int = 181) -> np.ndarray:
         """(n, 2) closed polyline of the boundary (m), for plots."""
         t = np.linspace(0.0, 2.0 * math.pi, n)
@@ -156,6 +168,13 @@ class Polygon:
         return out
 
     def _crosses_chunk(self, ax, ay, bx, by, tol):
+        lo, hi, piece = _pieces(self, ax, ay, bx, by, tol)
+        tm = np.where(piece, 0.5 * (lo + hi), 0.0)
+        mx, my = ax[:, None] + tm * (bx - ax)[:, None], ay[:, None] + tm * (by - ay)[:, None]
+        return np.any(piece & self.contains(mx, my, tol), axis=1)
+
+    def hits(self, ax, ay, bx, by) -> np.ndarray:
+        """(M, E) parameters t in (0, 1) where segment a-b meets each edge (NaN: it does not)."""
         x0, y0, x1, y1 = self._edges()
         dx, dy = (bx - ax)[:, None], (by - ay)[:, None]
         ex, ey = (x1 - x0)[None, :], (y1 - y0)[None, :]
@@ -166,20 +185,51 @@ class Polygon:
             u = _cross(wx, wy, dx, dy) / denom  # along the edge
         eps = 1e-12
         hit = (denom != 0) & (u >= -eps) & (u <= 1 + eps) & (t > 0) & (t < 1)
-        breaks = np.concatenate([np.zeros((len(ax), 1)), np.where(hit, t, np.nan), np.ones((len(ax), 1))], axis=1)
-        breaks.sort(axis=1)  # NaN last
-        breaks = breaks[:, :int(np.isfinite(breaks).sum(axis=1).max())]  # a segment meets few of the E edges
-        lo, hi = breaks[:, :-1], breaks[:, 1:]
-        length = np.hypot(dx, dy)
-        piece = np.isfinite(hi) & ((hi - lo) * length > tol)
-        tm = np.where(piece, 0.5 * (lo + hi), 0.0)
-        mx, my = ax[:, None] + tm * dx, ay[:, None] + tm * dy
-        return np.any(piece & self.contains(mx, my, tol), axis=1)
+        return np.where(hit, t, np.nan)
 
     def outline(self) -> np.ndarray:
         """(V + 1, 2) closed polyline of the boundary (m), for plots."""
         v = self._v
         return np.vstack([v, v[:1]])
+
+
+def _pieces(shape, ax, ay, bx, by, tol):
+    """Split segments a-b (arrays (M,)) where they meet ``shape``'s boundary.
+
+    Returns ``lo, hi`` (M, P) parameters of the pieces and ``piece`` (M, P),
+    True for the real pieces (longer than ``tol``); each piece lies wholly
+    inside, wholly outside or on the boundary of the shape.
+    """
+    ax, ay, bx, by = (np.asarray(v, dtype=float) for v in (ax, ay, bx, by))
+    n = len(ax)
+    breaks = np.concatenate([np.zeros((n, 1)), shape.hits(ax, ay, bx, by), np.ones((n, 1))], axis=1)
+    breaks.sort(axis=1)  # NaN last
+    breaks = breaks[:, :int(np.isfinite(breaks).sum(axis=1).max(initial=2))]  # a segment meets few edges
+    lo, hi = breaks[:, :-1], breaks[:, 1:]
+    length = np.hypot(bx - ax, by - ay)[:, None]
+    return lo, hi, np.isfinite(hi) & ((hi - lo) * length > tol)
+
+
+def clip_outside(segments, shapes, tol: float = 0.0) -> np.ndarray:
+    """The parts of line segments (S, 2, 2) (m) outside every shape, as (S', 2, 2).
+
+    For drawing, e.g. grain boundaries on a plate with holes.
+    """
+    seg = np.asarray(segments, dtype=float).reshape(-1, 2, 2)
+    for shape in shapes:
+        if not len(seg):
+            break
+        ax, ay, bx, by = seg[:, 0, 0], seg[:, 0, 1], seg[:, 1, 0], seg[:, 1, 1]
+        lo, hi, piece = _pieces(shape, ax, ay, bx, by, tol)
+        tm = 0.5 * (lo + hi)
+        dx, dy = (bx - ax)[:, None], (by - ay)[:, None]
+        keep = piece & ~shape.contains(ax[:, None] + tm * dx, ay[:, None] + tm * dy, tol)
+        row, col = np.nonzero(keep)
+        t0, t1 = lo[row, col], hi[row, col]
+        start = np.stack([ax[row] + t0 * dx[row, 0], ay[row] + t0 * dy[row, 0]], axis=1)
+        end = np.stack([ax[row] + t1 * dx[row, 0], ay[row] + t1 * dy[row, 0]], axis=1)
+        seg = np.stack([start, end], axis=1)
+    return seg
 
 
 def rectangle(xmin: float, xmax: float, ymin: float, ymax: float) -> Polygon:
@@ -204,6 +254,14 @@ def shape_of(spec) -> Shape:
 def cutout_shapes(case) -> tuple[Shape, ...]:
     """The shapes of a case's ``[[cutout]]`` entries, in order."""
     return tuple(shape_of(c) for c in case.cutout)
+
+
+def cutout_shapes_from_tables(tables) -> tuple[Shape, ...]:
+    """The shapes of ``[[cutout]]`` tables as read from TOML (e.g. a run's resolved case)."""
+    from types import SimpleNamespace
+
+    keys = ("center", "radius", "vertices", "xmin", "xmax", "ymin", "ymax")
+    return tuple(shape_of(SimpleNamespace(**{**dict.fromkeys(keys), **t})) for t in tables)
 
 
 def inside_any(shapes, x, y, tol: float = 0.0) -> np.ndarray:

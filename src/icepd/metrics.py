@@ -123,6 +123,9 @@ class FractureObserver:
             own = np.all([tip_dist[i] <= other for other in tip_dist], axis=0)
             self.ahead.append(ahead & own)
         self.layer_masks = {edge: lat.layer_mask(edge) for edge in model.loads.reaction_edges}
+        # held or driven regions too, by the condition's name (edges keep their edge name)
+        self.layer_masks.update({c.name: c.mask for c in model.loads.conditions
+                                 if c.edge is None and c.type in ("fixed", "velocity", "displacement")})
         self.volume = lat.volume
 
     def __call__(self, model: Model, state) -> dict:

@@ -93,7 +93,12 @@ def boundary_segments_from(data: dict, lx: float, ly: float):
         return None
     from .grains import polycrystal_from_arrays
 
-    return polycrystal_from_arrays(data["grain_seeds"], data["grain_theta"]).boundary_segments(lx, ly)
+    segments = polycrystal_from_arrays(data["grain_seeds"], data["grain_theta"]).boundary_segments(lx, ly)
+    if data.get("cutouts"):  # grains are clipped with the shape
+        from .geometry import clip_outside
+
+        segments = clip_outside(segments, data["cutouts"])
+    return segments
 
 
 def plot_arrays(data: dict, out: Path, lx: float, ly: float, title: str = "") -> list[Path]:
@@ -242,6 +247,7 @@ def plot_result(result, out: Path) -> list[Path]:
     if result.model.polycrystal is not None:
         data["grain_seeds"] = result.model.polycrystal.seeds
         data["grain_theta"] = result.model.polycrystal.theta
+        data["cutouts"] = result.model.lattice.cutouts
     from .plot_contact import contact_data_from_result
 
     data.update(contact_data_from_result(result))
@@ -258,6 +264,9 @@ def plot_run_dir(run_dir: Path) -> list[Path]:
     data = load_run(run_dir)
     data.update(contact_data_from_run(run_dir, data))
     case = tomllib.loads(data["case_toml"])
+    from .geometry import cutout_shapes_from_tables
+
+    data["cutouts"] = cutout_shapes_from_tables(case.get("cutout", []))
     return plot_arrays(data, Path(run_dir), case["plate"]["lx"], case["plate"]["ly"], title=case.get("name", ""))
 
 
@@ -312,7 +321,10 @@ def plot_setup(model, path: Path) -> Path:
     fig, ax = plt.subplots(figsize=(6.5, 6), constrained_layout=True)
     ax.imshow(codes, origin="lower", extent=extent, cmap=ListedColormap(colors), vmin=-0.5, vmax=4.5, interpolation="nearest")
     if model.polycrystal is not None:
-        draw_segments(ax, model.polycrystal.boundary_segments(model.case.plate.lx, model.case.plate.ly), color="k", lw=0.5)
+        from .geometry import clip_outside
+
+        segments = model.polycrystal.boundary_segments(model.case.plate.lx, model.case.plate.ly)
+        draw_segments(ax, clip_outside(segments, model.lattice.cutouts), color="k", lw=0.5)
     for pc in model.case.precrack:
         ax.plot([pc.start[0] * 1e3, pc.end[0] * 1e3], [pc.start[1] * 1e3, pc.end[1] * 1e3], color="m", lw=2.5)
     handles = [Patch(color=c, label=lab) for c, lab in zip(colors, labels)]

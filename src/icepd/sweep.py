@@ -94,7 +94,7 @@ def load_sweep(path: str | Path) -> SweepSpec:
     from .case_files import read_toml_file
 
     path = Path(path)
-    data = read_toml_file(path, "sweep file")
+    data = read_toml_file(path, "sweep file (TOML)")
     allowed = {"case", "out", "parameters", "follow", "set", "montage", "description"}
     unknown = sorted(set(data) - allowed)
     if unknown:

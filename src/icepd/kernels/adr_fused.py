@@ -25,11 +25,52 @@ from __future__ import annotations
 
 from numba import njit, prange
 
-from .bond_force import BLOCK, _pair_block
-from .integrate import _adr_update_row, _row_totals, adr_measure_row, adr_update_coefficients
+from .bond_force import BLOCK, pair_block_linear, pair_block_nonlinear
+from .integrate import _row_totals, adr_measure_row, adr_update_coefficients, adr_update_row
 
 
-@njit(parallel=True, cache=True, boundscheck=False)
+def _adr_sweep(linear: bool):
+    """The fused ADR sweep for one bond law (a closure over the constant ``linear``, as
+    :func:`icepd.kernels.bond_force._pair_sweep`: only the law a run uses is compiled)."""
+
+    @njit(parallel=True, cache=True, boundscheck=False)
+    def adr_sweep(ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len, weight_volume, half, opposite,
+                  want_energy, fx, fy, escr, tx, ty, flag, row_energy, row_broken_energy, row_broken_count,
+                  u, v, f, body, row_has_body, inv_lam, f_old, update, damping, u_single, single,
+                  row_num, row_den, row_res):
+        ny = u.shape[1]
+        a, b = adr_update_coefficients(damping)
+        nblocks = (ny + BLOCK - 1) // BLOCK
+        for phase in range(2):
+            for p in prange((nblocks + 1 - phase) // 2):
+                blk = 2 * p + phase
+                if phase == 0 and update:
+                    for iy in range(blk * BLOCK, min(ny, (blk + 2) * BLOCK)):
+                        adr_update_row(iy, u, v, f_old, inv_lam, a, b, u_single, single)
+                if linear:
+                    pair_block_linear(blk, phase == 0, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y,
+                                      xi_len, weight_volume, half, opposite, want_energy, fx, fy, escr, tx, ty, flag,
+                                      row_energy, row_broken_energy, row_broken_count)
+                else:
+                    pair_block_nonlinear(blk, phase == 0, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x,
+                                         xi_y, xi_len, weight_volume, half, opposite, want_energy, fx, fy, escr, tx,
+                                         ty, flag, row_energy, row_broken_energy, row_broken_count)
+                if phase == 1:
+                    first = 0 if blk == 1 else blk * BLOCK
+                    for iy in range(first, min(ny, (blk + 2) * BLOCK)):
+                        adr_measure_row(iy, u, v, f, body, row_has_body, inv_lam, f_old, row_num, row_den, row_res)
+        if nblocks == 1:  # no odd block: measure the only one here
+            for iy in range(ny):
+                adr_measure_row(iy, u, v, f, body, row_has_body, inv_lam, f_old, row_num, row_den, row_res)
+        return _row_totals(row_num, row_den, row_res)
+
+    return adr_sweep
+
+
+#: the compiled ADR sweeps, by ``linear``
+ADR_SWEEPS = {False: _adr_sweep(False), True: _adr_sweep(True)}
+
+
 def adr_iteration(ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len, weight_volume, half, opposite,
                   linear, want_energy, fx, fy, escr, tx, ty, flag, row_energy, row_broken_energy, row_broken_count,
                   u, v, f, body, row_has_body, inv_lam, f_old, update, damping, u_single, single,
@@ -42,23 +83,7 @@ def adr_iteration(ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, x
     then :func:`~icepd.kernels.integrate.adr_measure` (``f_old`` becomes the
     new ``f_new``).  Returns the measure's three totals.
     """
-    ny = u.shape[1]
-    a, b = adr_update_coefficients(damping)
-    nblocks = (ny + BLOCK - 1) // BLOCK
-    for phase in range(2):  # one prange body (one inlined copy of the block code, as pair_forces)
-        for p in prange((nblocks + 1 - phase) // 2):
-            blk = 2 * p + phase
-            if phase == 0 and update:
-                for iy in range(blk * BLOCK, min(ny, (blk + 2) * BLOCK)):
-                    _adr_update_row(iy, u, v, f_old, inv_lam, a, b, u_single, single)
-            _pair_block(blk, phase == 0, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len,
-                        weight_volume, half, opposite, linear, want_energy, fx, fy, escr, tx, ty, flag, row_energy,
-                        row_broken_energy, row_broken_count)
-            if phase == 1:
-                first = 0 if blk == 1 else blk * BLOCK
-                for iy in range(first, min(ny, (blk + 2) * BLOCK)):
-                    adr_measure_row(iy, u, v, f, body, row_has_body, inv_lam, f_old, row_num, row_den, row_res)
-    if nblocks == 1:  # no odd block: measure the only one here
-        for iy in range(ny):
-            adr_measure_row(iy, u, v, f, body, row_has_body, inv_lam, f_old, row_num, row_den, row_res)
-    return _row_totals(row_num, row_den, row_res)
+    return ADR_SWEEPS[bool(linear)](ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len,
+                                    weight_volume, half, opposite, want_energy, fx, fy, escr, tx, ty, flag, row_energy,
+                                    row_broken_energy, row_broken_count, u, v, f, body, row_has_body, inv_lam, f_old,
+                                    update, damping, u_single, single, row_num, row_den, row_res)

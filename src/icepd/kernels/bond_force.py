@@ -60,6 +60,8 @@ import numpy as np
 from numba import njit, prange, types
 from numba.extending import overload
 
+from .jit import loop_body
+
 #: rows per block of :func:`pair_forces`; must be >= the largest |dj| of the
 #: stencil (3 for delta = 3.015 dx).  Fixed, so results do not depend on the
 #: number of threads.
@@ -331,21 +333,6 @@ def _pair_break(iy, k, kk, bond, ux, uy, code, c_table, s0_table, off_di, off_dj
 
 
 @njit(inline="always", boundscheck=False)
-def _pair_block(b, first_phase, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len, weight_volume,
-                half, opposite, linear, want_energy, fx, fy, escr, tx, ty, flag, row_energy, row_broken_energy,
-                row_broken_count):
-    """:func:`_pair_block_law` with the linear or nonlinear bond (chosen once, outside the loops)."""
-    if linear:
-        _pair_block_law(b, first_phase, _bond_linear, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y,
-                        xi_len, weight_volume, half, opposite, want_energy, fx, fy, escr, tx, ty, flag, row_energy,
-                        row_broken_energy, row_broken_count)
-    else:
-        _pair_block_law(b, first_phase, _bond_nonlinear, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y,
-                        xi_len, weight_volume, half, opposite, want_energy, fx, fy, escr, tx, ty, flag, row_energy,
-                        row_broken_energy, row_broken_count)
-
-
-@njit(inline="always", boundscheck=False)
 def _pair_block_law(b, first_phase, bond, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len,
                     weight_volume, half, opposite, want_energy, fx, fy, escr, tx, ty, flag, row_energy,
                     row_broken_energy, row_broken_count):
@@ -377,7 +364,58 @@ def _pair_block_law(b, first_phase, bond, ux, uy, code, c_table, s0_table, off_d
         _row_totals(iy, want_energy, escr, broken_energy, broken, row_energy, row_broken_energy, row_broken_count)
 
 
-@njit(parallel=True, cache=True, boundscheck=False)
+def _block_for(bond):
+    """:func:`_pair_block_law` for one bond law, as a :func:`~icepd.kernels.jit.loop_body` (compiled once)."""
+
+    @loop_body()
+    def pair_block(b, first_phase, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len,
+                   weight_volume, half, opposite, want_energy, fx, fy, escr, tx, ty, flag, row_energy,
+                   row_broken_energy, row_broken_count):
+        _pair_block_law(b, first_phase, bond, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len,
+                        weight_volume, half, opposite, want_energy, fx, fy, escr, tx, ty, flag, row_energy,
+                        row_broken_energy, row_broken_count)
+
+    return pair_block
+
+
+#: row block ``b`` of the pair kernel (:func:`_pair_block_law`), nonlinear and linear
+#: bonds; for parallel loops over blocks (here and in :mod:`icepd.kernels.adr_fused`)
+pair_block_nonlinear = _block_for(_bond_nonlinear)
+pair_block_linear = _block_for(_bond_linear)
+
+
+def _pair_sweep(linear: bool):
+    """The parallel pair kernel for one bond law.
+
+    ``linear`` is a constant of the closure, so numba compiles only the branch
+    it selects: a run compiles the bond law it uses, not both.  (Closing
+    over a bool keeps the on-disk cache usable; a closure over a compiled
+    function would get a new cache key in every process.)
+    """
+
+    @njit(parallel=True, cache=True, boundscheck=False)
+    def pair_sweep(ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len, weight_volume, half,
+                   opposite, want_energy, fx, fy, escr, tx, ty, flag, row_energy, row_broken_energy,
+                   row_broken_count):
+        nblocks = (ux.shape[0] + BLOCK - 1) // BLOCK
+        for phase in range(2):  # even blocks, then odd blocks
+            for p in prange((nblocks + 1 - phase) // 2):
+                if linear:
+                    pair_block_linear(2 * p + phase, phase == 0, ux, uy, code, c_table, s0_table, off_di, off_dj,
+                                      xi_x, xi_y, xi_len, weight_volume, half, opposite, want_energy, fx, fy, escr,
+                                      tx, ty, flag, row_energy, row_broken_energy, row_broken_count)
+                else:
+                    pair_block_nonlinear(2 * p + phase, phase == 0, ux, uy, code, c_table, s0_table, off_di,
+                                         off_dj, xi_x, xi_y, xi_len, weight_volume, half, opposite, want_energy, fx,
+                                         fy, escr, tx, ty, flag, row_energy, row_broken_energy, row_broken_count)
+
+    return pair_sweep
+
+
+#: the compiled pair kernels, by ``linear``
+PAIR_SWEEPS = {False: _pair_sweep(False), True: _pair_sweep(True)}
+
+
 def pair_forces(ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len, weight_volume, half, opposite,
                 linear, want_energy, fx, fy, escr, tx, ty, flag, row_energy, row_broken_energy, row_broken_count):
     """Internal force density of every node, each bond pair computed once; break overstretched bonds.
@@ -397,13 +435,13 @@ def pair_forces(ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_
     single precision (8 SIMD lanes instead of 4), with the cancellation-free
     stretch of :func:`_stretch` and relative displacements below
     :data:`ETA_MIN_FLOAT32` flushed to 0; the row outputs stay float64.
+
+    Each combination of precision, ``linear`` and breaking (``s0_table`` None
+    or not) is compiled on its first use only (:data:`PAIR_SWEEPS`).
     """
-    nblocks = (ux.shape[0] + BLOCK - 1) // BLOCK
-    for phase in range(2):  # even blocks, then odd blocks (one inlined copy of the block code)
-        for p in prange((nblocks + 1 - phase) // 2):
-            _pair_block(2 * p + phase, phase == 0, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len,
-                        weight_volume, half, opposite, linear, want_energy, fx, fy, escr, tx, ty, flag, row_energy,
-                        row_broken_energy, row_broken_count)
+    PAIR_SWEEPS[bool(linear)](ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len, weight_volume,
+                              half, opposite, want_energy, fx, fy, escr, tx, ty, flag, row_energy, row_broken_energy,
+                              row_broken_count)
 
 
 # ---------------------------------------------------------------------------

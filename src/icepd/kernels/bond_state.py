@@ -18,10 +18,28 @@ parallel over rows, and gives the same result bit for bit (~4 ms).
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, prange, types
-from numba.typed import Dict, List
+from numba import njit, prange
 
-_CLASS_KEY = types.Tuple((types.float64, types.float64, types.int64))
+from .jit import loop_body
+
+
+@loop_body(_nrt=True)
+def damage_row(iy, code, geometric, weight, out):
+    """Row ``iy`` of :func:`damage_field` (per-column sums over k in order, so the ix loops vectorise)."""
+    n_off = code.shape[0]
+    nx = code.shape[2]
+    total = np.empty(nx)
+    intact = np.empty(nx)
+    for ix in range(nx):
+        total[ix] = 0.0
+        intact[ix] = 0.0
+    for k in range(n_off):
+        w = weight[k]
+        for ix in range(nx):
+            total[ix] += w if geometric[k, iy, ix] else 0.0
+            intact[ix] += w if code[k, iy, ix] != 0 else 0.0
+    for ix in range(nx):
+        out[iy, ix] = 1.0 - intact[ix] / total[ix] if total[ix] > 0.0 else 0.0
 
 
 @njit(parallel=True, cache=True, boundscheck=False)
@@ -32,18 +50,30 @@ def damage_field(code, geometric, weight, out):
     ``weight`` (K,) float64, ``out`` (NY, NX) float64.  Sums run over k in
     order, as :func:`icepd.bonds.damage` does.
     """
-    n_off, ny, nx = code.shape
-    for iy in prange(ny):
-        total = np.zeros(nx)
-        intact = np.zeros(nx)
-        for k in range(n_off):
-            w = weight[k]
-            for ix in range(nx):
-                total[ix] += w if geometric[k, iy, ix] else 0.0
-                intact[ix] += w if code[k, iy, ix] != 0 else 0.0
-        for ix in range(nx):
-            out[iy, ix] = 1.0 - intact[ix] / total[ix] if total[ix] > 0.0 else 0.0
+    for iy in prange(code.shape[1]):
+        damage_row(np.int64(iy), code, geometric, weight, out)
     return out
+
+
+@loop_body()
+def census_row(iy, code, initial_code, grain_boundary_class, row_broken, row_broken_gb):
+    """Row ``iy`` of :func:`broken_census` (int32 sums per offset: 8 SIMD lanes)."""
+    n_off = code.shape[0]
+    nx = code.shape[2]
+    broken = 0
+    broken_gb = 0
+    for k in range(n_off):
+        acc = np.int32(0)
+        acc_gb = np.int32(0)
+        for ix in range(nx):
+            c0 = initial_code[k, iy, ix]
+            lost = np.int32((c0 != 0) & (code[k, iy, ix] == 0))
+            acc += lost
+            acc_gb += lost & grain_boundary_class[c0]
+        broken += acc
+        broken_gb += acc_gb
+    row_broken[iy] = broken
+    row_broken_gb[iy] = broken_gb
 
 
 @njit(parallel=True, cache=True, boundscheck=False)
@@ -55,18 +85,9 @@ def broken_census(code, initial_code, grain_boundary_class, row_broken, row_brok
     ``row_broken, row_broken_gb`` (NY,) int64.  Returns the two totals
     (each bond pair counts twice, once from each end).
     """
-    n_off, ny, nx = code.shape
+    ny = code.shape[1]
     for iy in prange(ny):
-        acc = np.zeros(nx, dtype=np.int32)  # per column, so the ix loop vectorises
-        acc_gb = np.zeros(nx, dtype=np.int32)
-        for k in range(n_off):
-            for ix in range(nx):
-                c0 = initial_code[k, iy, ix]
-                lost = np.int32((c0 != 0) & (code[k, iy, ix] == 0))
-                acc[ix] += lost
-                acc_gb[ix] += lost & grain_boundary_class[c0]
-        row_broken[iy] = acc.sum()
-        row_broken_gb[iy] = acc_gb.sum()
+        census_row(np.int64(iy), code, initial_code, grain_boundary_class, row_broken, row_broken_gb)
     total = 0
     total_gb = 0
     for iy in range(ny):
@@ -83,7 +104,58 @@ def damage(lattice, bonds, code: np.ndarray | None = None) -> np.ndarray:
     return damage_field(code, bonds.geometric, weight, out)
 
 
+@njit(inline="always")
+def _mix(h):
+    """A 64-bit finaliser (splitmix64): spreads the key bits over the table index."""
+    h ^= h >> np.uint64(30)
+    h *= np.uint64(0xBF58476D1CE4E5B9)
+    h ^= h >> np.uint64(27)
+    h *= np.uint64(0x94D049BB133111EB)
+    return h ^ (h >> np.uint64(31))
+
+
+@njit(inline="always")
+def _slot(bits, ibits, cm, sm, km, mask):
+    """First table slot of the key ``(cm, sm, km)``: a hash of its bits (``bits`` (2,)
+    float64 scratch, ``ibits`` its uint64 view)."""
+    bits[0] = cm + 0.0  # -0.0 + 0.0 = 0.0: keys equal under == hash alike
+    bits[1] = sm + 0.0
+    return _mix(ibits[0] ^ _mix(ibits[1] ^ _mix(np.uint64(km)))) & mask
+
+
 @njit(cache=True, boundscheck=False)
+def _first_seen(c, s0, kind, alive, out, cs, ss, ks, slots, bits, ibits):
+    """:func:`first_seen_classes` into tables of a given capacity: ``cs, ss, ks``
+    (L,) receive the classes, ``slots`` (>= 2 L, a power of 2) int64 zeros is
+    the hash table.  Returns the number of classes, or -1 when more than L."""
+    mask = np.uint64(slots.shape[0] - 1)
+    n = 0
+    last = -1
+    for m in range(c.shape[0]):
+        if not alive[m]:
+            out[m] = -1
+            continue
+        cm, sm, km = c[m], s0[m], np.int64(kind[m])
+        if last < 0 or cm != cs[last] or sm != ss[last] or km != ks[last]:
+            i = _slot(bits, ibits, cm, sm, km, mask)
+            while True:  # linear probing
+                j = slots[i] - 1
+                if j < 0:  # a new class
+                    if n == cs.shape[0]:
+                        return -1
+                    cs[n], ss[n], ks[n] = cm, sm, km
+                    slots[i] = n + 1
+                    j = n
+                    n += 1
+                    break
+                if cs[j] == cm and ss[j] == sm and ks[j] == km:
+                    break
+                i = (i + np.uint64(1)) & mask
+            last = j
+        out[m] = last
+    return n
+
+
 def first_seen_classes(c, s0, kind, alive, out):
     """Number the distinct ``(c, s0, kind)`` triples of the ``alive`` bonds in first-seen order.
 
@@ -92,32 +164,17 @@ def first_seen_classes(c, s0, kind, alive, out):
     alive bond's class number (0, 1, ...; -1 where not alive).  Returns the
     classes' ``c``, ``s0`` (float64) and ``kind`` (int64) arrays.
     Neighbouring bonds mostly share a class, so the last class is checked
-    before the hash table.
+    before the hash table: open addressing on plain arrays (numba's typed
+    dict took 2.5 s to compile, this a fraction of that), at most half
+    full, retried with 16 times the room when a grid has more classes.
+    Keys compare with ``==`` (so 0.0 and -0.0 are one class, as in a dict).
     """
-    table = Dict.empty(key_type=_CLASS_KEY, value_type=types.int64)
-    cs = List.empty_list(types.float64)
-    ss = List.empty_list(types.float64)
-    ks = List.empty_list(types.int64)
-    last = -1
-    last_c, last_s, last_k = 0.0, 0.0, 0
-    for m in range(c.shape[0]):
-        if not alive[m]:
-            out[m] = -1
-            continue
-        cm, sm, km = c[m], s0[m], np.int64(kind[m])
-        if last < 0 or cm != last_c or sm != last_s or km != last_k:
-            key = (cm, sm, km)
-            last = table.get(key, -1)
-            if last < 0:
-                last = len(cs)
-                table[key] = last
-                cs.append(cm)
-                ss.append(sm)
-                ks.append(km)
-            last_c, last_s, last_k = cm, sm, km
-        out[m] = last
-    n = len(cs)
-    c_out, s_out, k_out = np.empty(n), np.empty(n), np.empty(n, dtype=np.int64)
-    for i in range(n):
-        c_out[i], s_out[i], k_out[i] = cs[i], ss[i], ks[i]
-    return c_out, s_out, k_out
+    bits = np.empty(2)
+    room = 4096
+    while True:
+        cs, ss, ks = np.empty(room), np.empty(room), np.empty(room, dtype=np.int64)
+        n = _first_seen(c, s0, kind, alive, out, cs, ss, ks, np.zeros(2 * room, dtype=np.int64), bits,
+                        bits.view(np.uint64))
+        if n >= 0:
+            return cs[:n].copy(), ss[:n].copy(), ks[:n].copy()
+        room *= 16

@@ -12,14 +12,16 @@ def compiled_kernels() -> tuple:
     return all_kernels()
 
 
+def index_path(kernel) -> str | None:
+    """Where numba keeps ``kernel``'s cache index (one file per function, closures included), or None."""
+    cache_file = getattr(getattr(kernel, "_cache", None), "_cache_file", None)
+    return getattr(cache_file, "_index_path", None)
+
+
 def kernels_cached() -> bool:
-    """True when every cached kernel has an index file on disk."""
+    """True when every cached kernel has an index file on disk (some variant of it was compiled before)."""
     for kernel in compiled_kernels():
-        cache = getattr(kernel, "_cache", None)
-        path = getattr(cache, "_cache_path", None)
-        if not path or not os.path.isdir(path):
-            return False
-        stem = kernel.py_func.__module__.rsplit(".", 1)[-1] + "." + kernel.py_func.__name__
-        if not any(name.startswith(stem) and name.endswith(".nbi") for name in os.listdir(path)):
+        path = index_path(kernel)
+        if not path or not os.path.isfile(path):
             return False
     return True

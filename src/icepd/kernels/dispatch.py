@@ -41,7 +41,7 @@ def numba_threads(n: int):
 
 def all_kernels() -> tuple:
     """Every cached dispatcher (for the cache check)."""
-    return (bond_force.pair_forces, bond_force.gather_forces, integrate.kick_drift,
+    return (*bond_force.PAIR_SWEEPS.values(), bond_force.gather_forces, integrate.kick_drift,
             integrate.masked_square_sum, integrate.sparse_dot, integrate._row_totals, integrate.adr_measure,
-            integrate.adr_update, bond_state.damage_field, bond_state.first_seen_classes,
-            bond_state.broken_census, adr_fused.adr_iteration)
+            integrate.adr_update, bond_state.damage_field, bond_state._first_seen,
+            bond_state.broken_census, *adr_fused.ADR_SWEEPS.values())

@@ -9,15 +9,18 @@ same bit for bit whatever the number of threads.  Small grids run them on one th
 
 from __future__ import annotations
 
+import numpy as np
 from numba import njit, prange
+
+from .jit import loop_body
 
 # Row sums may be vectorised (reassociated within a row): a fixed order for a
 # given build, so still reproducible; never changes more than round-off.
 _SUM_MATH = {"reassoc"}
 
 
-@njit(inline="always", boundscheck=False)
-def _kick_drift_row(iy, u, v, f, body, free, has_body, inv_rho, hdt, dt, kicks, drift, u_single, single):
+@loop_body()
+def kick_drift_row(iy, u, v, f, body, free, has_body, inv_rho, hdt, dt, kicks, drift, u_single, single):
     nx = u.shape[2]
     for c in range(u.shape[0]):
         for ix in range(nx):
@@ -49,12 +52,12 @@ def kick_drift(u, v, f, body, free, has_body, inv_rho, hdt, dt, kicks, drift, u_
     ``u_single`` (the float32 force kernel's input); ``f`` may be float32.
     """
     for iy in prange(u.shape[1]):
-        _kick_drift_row(iy, u, v, f, body, free, has_body, inv_rho, hdt, dt, kicks, drift, u_single, single)
+        kick_drift_row(np.int64(iy), u, v, f, body, free, has_body, inv_rho, hdt, dt, kicks, drift, u_single, single)
 
 
 
-@njit(inline="always", boundscheck=False)
-def _square_row(iy, v, free, row_sum):
+@loop_body(fastmath=_SUM_MATH)
+def square_row(iy, v, free, row_sum):
     s = 0.0
     for c in range(v.shape[0]):
         for ix in range(v.shape[2]):
@@ -63,12 +66,17 @@ def _square_row(iy, v, free, row_sum):
     row_sum[iy] = s
 
 
-@njit(parallel=True, cache=True, boundscheck=False, fastmath=_SUM_MATH)
+@njit(cache=True, boundscheck=False)
 def masked_square_sum(v, free, row_sum):
-    """``sum free v^2`` over all components, per row into ``row_sum`` (NY,), then in row order."""
+    """``sum free v^2`` over all components, per row into ``row_sum`` (NY,), then in row order.
+
+    Serial: it runs at history steps only (0.3 ms at N = 400), and a parallel
+    loop would cost half a second more to compile; the row sums and their
+    order are those of a parallel loop, so the result is the same.
+    """
     ny = v.shape[1]
-    for iy in prange(ny):
-        _square_row(iy, v, free, row_sum)
+    for iy in range(ny):
+        square_row(iy, v, free, row_sum)
     total = 0.0
     for iy in range(ny):
         total += row_sum[iy]
@@ -85,8 +93,8 @@ def sparse_dot(flat, index, values):
     return s
 
 
-@njit(inline="always", boundscheck=False)
-def _adr_measure_row(iy, u, v, f, body, row_has_body, inv_lam, f_old, row_num, row_den, row_res):
+@loop_body(fastmath=_SUM_MATH)
+def adr_measure_row(iy, u, v, f, body, row_has_body, inv_lam, f_old, row_num, row_den, row_res):
     num = 0.0
     den = 0.0
     res = 0.0
@@ -106,12 +114,6 @@ def _adr_measure_row(iy, u, v, f, body, row_has_body, inv_lam, f_old, row_num, r
     row_num[iy] = num
     row_den[iy] = den
     row_res[iy] = res
-
-
-#: :func:`_adr_measure_row` as a function of its own, compiled with the row-sum
-#: flags, for kernels that call it from their own parallel loops (inlining it
-#: there would compile it under the caller's flags)
-adr_measure_row = njit(boundscheck=False, fastmath=_SUM_MATH)(_adr_measure_row.py_func)
 
 
 @njit(cache=True, boundscheck=False)
@@ -139,12 +141,12 @@ def adr_measure(u, v, f, body, row_has_body, inv_lam, f_old, row_num, row_den, r
     the body force ride on ``inv_lam`` and the row flags, not arrays of their own.)
     """
     for iy in prange(u.shape[1]):
-        _adr_measure_row(iy, u, v, f, body, row_has_body, inv_lam, f_old, row_num, row_den, row_res)
+        adr_measure_row(np.int64(iy), u, v, f, body, row_has_body, inv_lam, f_old, row_num, row_den, row_res)
     return _row_totals(row_num, row_den, row_res)
 
 
-@njit(inline="always", boundscheck=False)
-def _adr_update_row(iy, u, v, f_new, inv_lam, a, b, u_single, single):
+@loop_body()
+def adr_update_row(iy, u, v, f_new, inv_lam, a, b, u_single, single):
     for c in range(u.shape[0]):
         for ix in range(u.shape[2]):
             vv = v[c, iy, ix] * a + f_new[c, iy, ix] * inv_lam[c, iy, ix] * b
@@ -171,4 +173,4 @@ def adr_update(u, v, f_new, inv_lam, damping, u_single, single):
     """
     a, b = adr_update_coefficients(damping)
     for iy in prange(u.shape[1]):
-        _adr_update_row(iy, u, v, f_new, inv_lam, a, b, u_single, single)
+        adr_update_row(np.int64(iy), u, v, f_new, inv_lam, a, b, u_single, single)

@@ -166,11 +166,13 @@ def solve_quasistatic(model: Model, *, load_steps: int = 50, break_band: float =
     condition's nodes, ``sum K u = -sum f_int V``), ``broken_grain_boundary``,
     ``broken_interior`` (pairs broken so far), ``broken_in_step``,
     ``elastic_energy``, ``dissipated_energy`` (energy stored in the bonds when
-    they broke) and ``external_work`` (J), ``step_peak_force`` (N, the largest |force| in the step), solver
-    counters ``solves``, ``cg_iterations``, ``factorisations``, ``rounds``
-    (break rounds), ``snapback_rounds`` and the flag ``unstable``.  The path
-    (``path_displacement``, ``path_force``, ``path_step``) adds the last
-    equilibrium before every stable failure event to the step ends.
+    they broke) and ``external_work`` (J), ``step_peak_force`` (N, the
+    largest |force| in the step), solver counters ``solves``,
+    ``cg_iterations``, ``factorisations``, ``rounds`` (break rounds),
+    ``snapback_rounds`` and the flag ``unstable``.  The path
+    (``path_displacement``, ``path_force``, ``path_step``) adds to the step
+    ends the last equilibrium before every stable failure event and the
+    state after every round of failures.
 
     ``cascade`` says how the rounds of a snap-back re-equilibrate:
     ``"global"`` solves the whole body after every round (each round ends
@@ -205,9 +207,6 @@ def solve_quasistatic(model: Model, *, load_steps: int = 50, break_band: float =
     gb = bonds.kind == KIND_GRAIN_BOUNDARY
     inv_len = 1.0 / bonds.length
     inv_s0 = np.where(breakable, 1.0 / np.where(breakable, bonds.s0, 1.0), 0.0)
-
-    def control_sum(r_full):
-        return float(r_full[2 * np.flatnonzero(control.mask.ravel()) + axis].sum())
 
     cond_dofs = {}
     for c in conds:

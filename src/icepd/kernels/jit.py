@@ -1,0 +1,57 @@
+"""How the kernels are compiled: parallel loops whose bodies are functions of their own.
+
+Compile time, not run time, is what the structure here is for.  A
+``prange`` loop is compiled twice by numba: the loop body is outlined into a
+"gufunc" that goes through the whole pipeline again, and every function the
+body inlines at the IR level (``inline="always"``) is copied (deep-copied
+numba IR) and re-analysed by the parfor passes at each step.  With the pair
+kernel's block code inlined into its loop, 80 % of a cold compile was numba's
+own Python passes, not LLVM (a cProfile of the cold compile: 15 s of 32 in
+``copy.deepcopy``).
+
+So each parallel kernel here is a short ``prange`` loop that calls a
+:func:`loop_body` function once per row (or row block); the body's helpers
+are still inlined into it, but the body is compiled once, as an ordinary
+function.  A function compiled on its own would differ from the outlined
+loop body in two ways that matter, and :func:`loop_body` removes both:
+
+- the outlined body gets ``noalias`` on its array arguments (numba adds it
+  when the loop makes no views of its arguments), which the LLVM loop
+  vectoriser needs: without it the pair kernel's loops, with ten arrays,
+  need more run-time overlap checks than the vectoriser allows and stay
+  scalar (measured: 1.5x slower);
+- the outlined body uses numpy's error model (a float division by zero
+  gives inf or nan, not an exception and not a branch in the loop).
+
+The arithmetic is unchanged, so results are the same bit for bit as with
+the inlined loop body.  LLVM still inlines the body into the gufunc (one
+call per row block otherwise, also fine).
+
+``noalias`` is a promise: within one call of a loop body, no array argument
+may share memory with another one that is written (two views ``u[0]``,
+``u[1]`` of one array are fine: they do not overlap).
+"""
+
+from __future__ import annotations
+
+from numba import njit
+from numba.core.compiler import Compiler
+
+
+class LoopBodyCompiler(Compiler):
+    """numba's default pipeline, with ``noalias`` array arguments (as an outlined ``prange`` body has)."""
+
+    def define_pipelines(self):
+        self.state.flags.noalias = True
+        return super().define_pipelines()
+
+
+def loop_body(**options):
+    """``njit`` for a function a ``prange`` loop calls per iteration: compiled as numba compiles
+    an outlined loop body (``noalias`` arrays, numpy error model, no bounds check; see the module
+    docstring).  ``options`` go to ``njit`` (e.g. ``fastmath``)."""
+    options.setdefault("boundscheck", False)
+    options.setdefault("_nrt", False)
+    options.setdefault("no_cpython_wrapper", True)  # called from compiled code only: no wrappers to compile
+    options.setdefault("no_cfunc_wrapper", True)
+    return njit(error_model="numpy", pipeline_class=LoopBodyCompiler, **options)

@@ -1,0 +1,46 @@
+"""How the kernels are compiled: only the variants a run uses; the class numbering of model building."""
+
+from __future__ import annotations
+
+import numpy as np
+from icepd.kernels import bond_force
+from icepd.kernels.bond_state import first_seen_classes
+
+
+def test_nonlinear_run_compiles_only_the_nonlinear_pair_kernel(tmp_path):
+    from icepd.case import load_case
+    from icepd.model import build_model
+    from icepd.solvers import solve_dynamic
+
+    case = load_case("cases/fracture.toml", ["grid.nx=20", "grid.ny=20"])
+    model = build_model(case)
+    linear_before = len(bond_force.PAIR_SWEEPS[True].signatures)
+    solve_dynamic(model, dt=case.solver.dt, steps=3, linear=False, quiet=True)
+    assert bond_force.PAIR_SWEEPS[False].signatures
+    assert len(bond_force.PAIR_SWEEPS[True].signatures) == linear_before  # the linear law was not compiled
+
+
+def _reference_classes(c, s0, kind, alive):
+    """first_seen_classes with a Python dict (the definition)."""
+    index, out = {}, np.full(c.size, -1, dtype=np.int64)
+    for m in np.flatnonzero(alive):
+        out[m] = index.setdefault((float(c[m]), float(s0[m]), int(kind[m])), len(index))
+    keys = list(index)
+    return out, [k[0] for k in keys], [k[1] for k in keys], [k[2] for k in keys]
+
+
+def test_first_seen_classes_match_a_dict_including_many_classes_and_signed_zero():
+    rng = np.random.default_rng(3)
+    m = 30_000
+    c = rng.integers(0, 6000, m).astype(np.float64)  # ~6000 classes: more than the first table holds
+    c[::7] = c[0]  # runs of one class, as neighbouring bonds
+    c[5], c[9] = 0.0, -0.0  # one class under ==
+    s0 = rng.choice([0.1, 0.2, np.inf], m)
+    kind = rng.integers(0, 3, m).astype(np.int8)
+    alive = rng.random(m) > 0.1
+    out = np.empty(m, dtype=np.int64)
+    cs, ss, ks = first_seen_classes(c, s0, kind, alive, out)
+    ref_out, ref_c, ref_s, ref_k = _reference_classes(c, s0, kind, alive)
+    assert len(cs) > 4096
+    assert np.array_equal(out, ref_out)
+    assert np.array_equal(cs, ref_c) and np.array_equal(ss, ref_s) and np.array_equal(ks, ref_k)
