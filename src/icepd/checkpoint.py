@@ -29,6 +29,20 @@ written.  Each write goes to a temporary name in the same folder, is
 fsynced and then renamed over the previous checkpoint (``os.replace``), so
 a run killed while writing keeps the previous checkpoint whole.
 
+For a solver author (the explicit solver, ``solvers/explicit.py``, is the
+example): take ``checkpoint`` (a :class:`Checkpointer` or None) as an
+argument; at the start, if ``checkpoint.state`` is set, call
+:meth:`Checkpointer.restore` with the arrays to fill in place and the
+participants (:func:`named_participants`), then take the scalars, history
+and snapshots from the returned :class:`Checkpoint` and continue after its
+step instead of initialising; after each completed step, where the state is
+whole, ``if checkpoint.due(step): checkpoint.write(step, steps, ...)``.
+Everything that changes the result must be in the state (including
+decisions such as a factorisation schedule), and nothing that depends on
+wall time may change the arithmetic.  The runner (:func:`icepd.runner.run`)
+makes the :class:`Checkpointer` (:func:`for_run`) and installs the signal
+handlers (:meth:`Checkpointer.signals`).
+
 File layout: every value is an HDF5 member; a dict is a group, an array a
 dataset (with a Fletcher-32 checksum), a list of numbers a 1-D dataset, any
 other list a group of members ``0, 1, ...``, a number / string / None a
