@@ -366,3 +366,30 @@ def test_ice_ice_contact_pushes_the_unbonded_half(self_contact):
         assert gap < -0.5 * rc  # no node of one half went half a contact radius into the other
         assert res.summary["energy_balance_error"] <= 0.01
         assert res.history["self_contact_energy"].max() > 0
+
+
+def test_animate_and_figures_cli(tmp_path):
+    path = tmp_path / "impact.toml"
+    from icepd.case_files import dump_toml
+
+    data = copy.deepcopy(IMPACT)
+    data["solver"].update(steps=200, snapshot_every=50)
+    data["output"] = {"vtu": False}
+    path.write_text(dump_toml(data))
+    out = tmp_path / "run"
+    assert main(["run", str(path), "--out", str(out), "--quiet"]) == 0
+    assert (out / "contact.png").is_file() and (out / "damage.png").is_file()
+    assert main(["info", str(path), "--plot", str(tmp_path / "setup.png")]) == 0
+    assert (tmp_path / "setup.png").stat().st_size > 0
+    gif, frame = tmp_path / "d.gif", tmp_path / "frame.png"
+    assert main(["animate", str(out), "--out", str(gif), "--frame", str(frame)]) == 0
+    from PIL import Image
+
+    with Image.open(gif) as im:
+        assert im.n_frames == 4  # snapshots at steps 50, 100, 150, 200
+    assert frame.stat().st_size > 0
+    assert main(["plot", str(out)]) == 0
+    data["solver"]["snapshot_every"] = 0
+    path.write_text(dump_toml(data))
+    assert main(["run", str(path), "--out", str(tmp_path / "nosnap"), "--quiet", "--no-figures"]) == 0
+    assert main(["animate", str(tmp_path / "nosnap")]) == 2
