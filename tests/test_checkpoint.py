@@ -199,6 +199,27 @@ def test_overwrite_starts_over_a_stopped_run(tmp_path, capsys):
     assert "resumed_from_step" not in json.loads((out / "summary.json").read_text())
 
 
+def test_resume_from_another_directory_with_a_grains_file(tmp_path, monkeypatch):
+    """A case whose grains come from a CSV named relative to it resumes from any working directory."""
+    from icepd.grains import save_grains_csv
+    from icepd.model import build_model
+
+    (tmp_path / "a").mkdir()
+    (tmp_path / "b").mkdir()
+    save_grains_csv(build_model(small_case()).polycrystal, tmp_path / "a" / "grains.csv")
+    data = small_case().to_dict()
+    data["grains"] = {"file": "grains.csv"}
+    (tmp_path / "a" / "case.toml").write_text(dump_toml(data))
+    monkeypatch.chdir(tmp_path / "a")
+    with pytest.raises(checkpoint.Interrupted):
+        run(icepd.load_case("case.toml"), "../run", observers=[signal_at(100, signal.SIGTERM)])
+    monkeypatch.chdir(tmp_path / "b")
+    assert main(["run", "--resume", "../run", "--quiet", "--no-figures"]) == 0
+    assert main(["run", "../a/case.toml", "--out", "../straight", "--quiet", "--no-figures"]) == 0
+    da, db = datasets(tmp_path / "run" / "result.h5"), datasets(tmp_path / "straight" / "result.h5")
+    assert all(np.array_equal(da[k], db[k], equal_nan=np.asarray(da[k]).dtype.kind == "f") for k in da if k != "@case")
+
+
 def test_static_runs_refuse_checkpoint_keys():
     with pytest.raises(icepd.case.CaseError, match="solver.checkpoint_every: checkpoints are written by dynamic"):
         icepd.load_case(ROOT / "cases" / "uniaxial.toml", ["solver.checkpoint_every=10"])

@@ -395,13 +395,23 @@ class Checkpointer:
 def case_difference(a, b, ignore=RESUME_MAY_CHANGE) -> tuple[str, object, object] | None:
     """The first dotted key whose value differs between cases ``a`` and ``b``:
     (key, value in a, value in b), or None when they are the same."""
-    fa, fb = _flatten(a.to_dict()), _flatten(b.to_dict())
+    fa, fb = _flatten(_absolute_files(a).to_dict()), _flatten(_absolute_files(b).to_dict())
     for key in list(dict.fromkeys([*fa, *fb])):
         if key in ignore:
             continue
         if fa.get(key) != fb.get(key):
             return key, fa.get(key), fb.get(key)
     return None
+
+
+def _absolute_files(case):
+    """``case`` with a relative ``grains.file`` made absolute (against the working directory), so that
+    a checkpoint names the same file from any directory a run is resumed in."""
+    import dataclasses
+
+    if case.grains is None or case.grains.file is None or Path(case.grains.file).is_absolute():
+        return case
+    return dataclasses.replace(case, grains=dataclasses.replace(case.grains, file=str(Path(case.grains.file).resolve())))
 
 
 def _flatten(obj, prefix: str = "") -> dict:
@@ -472,7 +482,7 @@ def for_run(run_dir: str | Path, case, resume: bool = False) -> Checkpointer:
     path = checkpoint_path(run_dir)
     s = case.solver
     source = str(Path(case.source).resolve()) if case.source else None
-    meta = {"case_toml": case.to_toml(), "case_source": source, "solver": s.kind}
+    meta = {"case_toml": _absolute_files(case).to_toml(), "case_source": source, "solver": s.kind}
     state = None
     if resume:
         if not path.is_file():
