@@ -225,6 +225,10 @@ def damage_montage(runs: list[dict], rows: list, cols: list, row_label: str, col
                   extent=_extent(data["x"], data["grid_index"]), cmap="inferno", vmin=0, vmax=1,
                   interpolation="nearest")
         draw_segments(ax, boundary_segments_from(data, lx, ly), color="cyan", lw=0.3)
+        if "indenter" in case:  # rigid bodies where they are at the end of the run
+            from .plot_contact import draw_indenters, indenters_from_toml
+
+            draw_indenters(ax, indenters_from_toml(data["case_toml"]), float(data["history"]["time"][-1]))
         ax.set_xlim(0, lx * 1e3)
         ax.set_ylim(0, ly * 1e3)
     for r, value in enumerate(rows):

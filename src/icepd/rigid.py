@@ -30,6 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .case import CaseError, IndenterSpec
+from .geometry import polygon_area, polygon_self_intersection
 
 CIRCLE, POLYGON = 0, 1
 
@@ -199,35 +200,12 @@ def check_indenter_spec(spec: IndenterSpec, where: str, initial_velocity=None) -
             if not (isinstance(p, list) and len(p) == 2
                     and all(isinstance(a, (int, float)) and not isinstance(a, bool) and math.isfinite(a) for a in p)):
                 raise CaseError(f"{where}.vertices.{j}: must be a pair of finite numbers [x, y] (m), got {p!r}")
-        if abs(_signed_area(np.asarray(v, dtype=float))) <= 0.0:
-            raise CaseError(f"{where}.vertices: the polygon has zero area")
-        crossing = _self_intersection(np.asarray(v, dtype=float))
+        crossing = polygon_self_intersection(v)
         if crossing is not None:
             raise CaseError(f"{where}.vertices: edges {crossing[0]} and {crossing[1]} cross; give a simple polygon")
+        if polygon_area(v) == 0.0:
+            raise CaseError(f"{where}.vertices: the polygon has zero area")
     load_direction(spec, initial_velocity, where)
-
-
-def _signed_area(v: np.ndarray) -> float:
-    w = np.roll(v, -1, axis=0)
-    return 0.5 * float(np.sum(v[:, 0] * w[:, 1] - w[:, 0] * v[:, 1]))
-
-
-def _self_intersection(v: np.ndarray):
-    """(i, j) of two non-adjacent edges that cross, or None (proper crossings only)."""
-    n = len(v)
-
-    def cross(o, a, b):
-        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
-
-    for i in range(n):
-        p1, p2 = v[i], v[(i + 1) % n]
-        for j in range(i + 2, n):
-            if (j + 1) % n == i:
-                continue
-            q1, q2 = v[j], v[(j + 1) % n]
-            if cross(p1, p2, q1) * cross(p1, p2, q2) < 0 and cross(q1, q2, p1) * cross(q1, q2, p2) < 0:
-                return i, j
-    return None
 
 
 def indenter_from_spec(spec: IndenterSpec, where: str, initial_velocity=None) -> Indenter:
@@ -242,7 +220,7 @@ def indenter_from_spec(spec: IndenterSpec, where: str, initial_velocity=None) ->
         v = flat_vertices(spec.center, spec.width, spec.depth or spec.width, direction)
     else:
         v = np.asarray(spec.vertices, dtype=float)
-    if _signed_area(v) < 0:
+    if polygon_area(v) < 0:
         v = v[::-1].copy()  # counter-clockwise: edge normals (e_y, -e_x) point out
     return Indenter(POLYGON, v.mean(axis=0), 0.0, np.ascontiguousarray(v), velocity, ramp, direction, where)
 
