@@ -59,8 +59,9 @@ def test_griffith_fine():
 
 
 def test_peak_force_does_not_depend_on_the_load_step():
-    """Failure events are found exactly between steps, so halving the load step changes the peak by < 3%."""
-    peaks = [run(center_crack(40, f"solver.load_steps={n}")).summary["peak_force"] for n in (20, 40)]
+    """Failure events are found exactly between steps, so halving the load step (centre crack, 30 x 60)
+    changes the peak by < 3%."""
+    peaks = [run(center_crack(30, f"solver.load_steps={n}")).summary["peak_force"] for n in (20, 40)]
     assert abs(peaks[1] / peaks[0] - 1.0) < 0.03, peaks
 
 

@@ -44,6 +44,12 @@ from ..lattice import neighbour_view
 
 #: relative diagonal added to K_ff (see module docstring)
 REGULARIZATION = 1e-10
+#: precision of the factorisation: it only preconditions CG, which runs in float64 to CG_TOLERANCE,
+#: so single precision (half the memory traffic of the factor and of every triangular solve) loses nothing
+FACTOR_DTYPE = np.float32
+#: relative diagonal of the single-precision factor: a preconditioner need not be exact, and float32
+#: elimination errors (~1e-7) would turn the 1e-10 of loose pieces into negative pivots
+FACTOR_REGULARIZATION = 1e-6
 #: give up on CG (and refactor) after this many iterations
 CG_MAX_ITERATIONS = 300
 #: CG stops at ||r|| <= CG_TOLERANCE ||b||
@@ -207,8 +213,13 @@ class StiffnessSolver:
         from scipy.sparse.linalg import splu
 
         t0 = time.perf_counter()
-        self._factor = splu(self.matrix(alive), permc_spec="NATURAL", diag_pivot_thresh=0.0,
-                            options={"SymmetricMode": True})
+        K = self.matrix(alive)
+        if FACTOR_DTYPE != np.float64:
+            import scipy.sparse as sp
+
+            shift = (FACTOR_REGULARIZATION - REGULARIZATION) / REGULARIZATION * self.eps
+            K = (K + sp.identity(self.n, format="csc") * shift).astype(FACTOR_DTYPE).tocsc()
+        self._factor = splu(K, permc_spec="NATURAL", diag_pivot_thresh=0.0, options={"SymmetricMode": True})
         self._factor_alive = alive.copy()
         self.factorisations += 1
         self._refactor_next = False
@@ -226,7 +237,7 @@ class StiffnessSolver:
         self.solves += 1
         if self._factor is None or self._refactor_next:
             self._refactor(alive)
-        if np.array_equal(alive, self._factor_alive):
+        if FACTOR_DTYPE == np.float64 and np.array_equal(alive, self._factor_alive):
             x = self._factor.solve(rhs)
             self.last_iterations = 0
         else:
@@ -237,11 +248,19 @@ class StiffnessSolver:
             self.last_iterations = its
             if not ok:
                 self._refactor(alive)
-                x = self._factor.solve(rhs)
+                x, its, ok = self._pcg(alive, rhs, None)
+                self.cg_iterations += its
+                if not ok:
+                    raise RuntimeError(f"CG did not converge in {CG_MAX_ITERATIONS} iterations after refactoring")
             elif self._cg_seconds > self._last_factor_seconds:
                 self._refactor_next = True
         self.solve_seconds += time.perf_counter() - t0
         return x
+
+    def _precondition(self, r: np.ndarray) -> np.ndarray:
+        if FACTOR_DTYPE == np.float64:
+            return self._factor.solve(r)
+        return self._factor.solve(r.astype(FACTOR_DTYPE)).astype(np.float64)
 
     def _pcg(self, alive, b, x0):
         """Preconditioned conjugate gradients; returns (x, iterations, converged)."""
@@ -250,7 +269,7 @@ class StiffnessSolver:
         if norm_b == 0.0:
             return np.zeros_like(b), 0, True
         r = b - self.apply(alive, x)
-        z = self._factor.solve(r)
+        z = self._precondition(r)
         p = z.copy()
         rz = float(r @ z)
         for it in range(1, CG_MAX_ITERATIONS + 1):
@@ -260,7 +279,7 @@ class StiffnessSolver:
             r -= alpha * q
             if float(np.linalg.norm(r)) <= CG_TOLERANCE * norm_b:
                 return x, it, True
-            z = self._factor.solve(r)
+            z = self._precondition(r)
             rz_new = float(r @ z)
             p = z + (rz_new / rz) * p
             rz = rz_new
