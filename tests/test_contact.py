@@ -201,7 +201,7 @@ def test_slow_flat_punch_force_linear_and_matches_fem():
     fit = slope * indentation[late] + offset
     assert np.max(np.abs(load[late] - fit)) <= 0.02 * load[late].max()  # linear
     assert h["indenter_0_contact_nodes"][-1] == 60  # the whole top row touches ...
-    assert h["indenter_0_contact_width"][-1] == pytest.approx(lx)  # ... across the plate's width
+    assert h["indenter_0_contact_width"][-1] == pytest.approx(lx, rel=1e-3)  # ... across the (spread) plate
     fem = _fem_plate_stiffness(lx, ly, 0.01)
     assert slope == pytest.approx(fem, rel=0.05), (slope, fem)
 
