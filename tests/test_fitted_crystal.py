@@ -336,3 +336,33 @@ def test_an_inexact_fit_is_reported_not_hidden():
     assert model.constants["fit_residual_max"] > 1e-2
     assert info(model.case, model)["fit_residual_max"] == model.constants["fit_residual_max"]
     assert np.all(model.bonds.c_table >= 0)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name,overrides,target_x,target_y", [
+    ("single_grain", ["grains.theta_deg=30"], 0.07, 0.02),  # measured 5.36 % / 1.88 %
+    ("polycrystal", [], 0.08, 0.03),                        # measured 5.09 % / 2.05 %
+])
+def test_issue_targets_against_real_ice_at_paper_resolution(name, overrides, target_x, target_y):
+    """Issue 11's targets for the fitted law against the real-ice FEM (linear, 200 x 200); the paper law on
+    the same plate is farther off (measured 52.0 % and 8.7 % in u_x). Full table: docs/validation.md."""
+    pytest.importorskip("skfem")
+    from icepd.validate import validate
+
+    root = Path(__file__).resolve().parents[1]
+    case_ = icepd.load_case(root / "cases" / f"{name}.toml", [*overrides, "material.crystal=fitted"])
+    laws = validate(case_, None, figures=False, refinement=False)["real_ice"]["laws"]
+    assert laws["fitted"]["u_x"]["rel_l2"] <= target_x and laws["fitted"]["u_y"]["rel_l2"] <= target_y
+    assert laws["paper"]["u_x"]["rel_l2"] > 1.5 * laws["fitted"]["u_x"]["rel_l2"]
+
+
+def test_validate_skips_a_law_that_cannot_take_the_case():
+    """Q11 < Q22 is fine for the fitted law, refused by the paper law: the real-ice report says so."""
+    pytest.importorskip("skfem")
+    from icepd.validate import validate
+
+    root = Path(__file__).resolve().parents[1]
+    case_ = icepd.load_case(root / "cases" / "single_grain.toml",
+                            ["grid.nx=20", "grid.ny=20", "material.crystal=fitted", "material.q11=9e9"])
+    ri = validate(case_, None, figures=False, refinement=False)["real_ice"]
+    assert set(ri["laws"]) == {"fitted"} and "material.q11" in ri["other_law_skipped"]

@@ -298,8 +298,11 @@ def compare_real_ice(case: Case, model, x: np.ndarray, u_pd: np.ndarray, u_fem: 
     report = {"q": list(real_ice_q(case)), "fem_seconds": time.perf_counter() - t0, "laws": {},
               "represented_vs_real": field_errors(u_fem, u_real)}
     solutions = {case.material.crystal: u_pd}
-    if other_law:
-        other = other_law_case(case)
+    try:
+        other = other_law_case(case) if other_law else None
+    except CaseError as exc:  # e.g. Q11 < Q22, which only the fitted law accepts
+        other, report["other_law_skipped"] = None, str(exc)
+    if other is not None:
         result = run(other, out=None, quiet=quiet, model=build_model(other), figures=False)
         solutions[other.material.crystal] = result.u[result.real]
         report["other_law_pd"] = {k: result.summary[k] for k in ("converged", "iterations", "solver_seconds")}
