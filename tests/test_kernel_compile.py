@@ -1,9 +1,14 @@
-"""How the kernels are compiled: only the variants a run uses; the class numbering of model building."""
+"""How the kernels are compiled and cached: only the variants a run uses, cache keys over all kernel
+sources; the class numbering of model building."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
-from icepd.kernels import bond_force
+
+from icepd.kernels import bond_force, jit
+from icepd.kernels.cache import compiled_kernels
 from icepd.kernels.bond_state import first_seen_classes
 
 
@@ -44,3 +49,14 @@ def test_first_seen_classes_match_a_dict_including_many_classes_and_signed_zero(
     assert len(cs) > 4096
     assert np.array_equal(out, ref_out)
     assert np.array_equal(cs, ref_c) and np.array_equal(ss, ref_s) and np.array_equal(ks, ref_k)
+
+
+def test_cached_kernels_are_keyed_by_all_kernel_sources(tmp_path):
+    """An edit of any kernel source gives new cache keys (numba alone checks a kernel's own file only)."""
+    assert all(isinstance(k._cache, jit.KernelCache) for k in compiled_kernels())
+    for name in jit.KERNEL_SOURCES:
+        (tmp_path / name).write_bytes((Path(jit.__file__).parent / name).read_bytes())
+    assert jit.source_digest(tmp_path) == jit.SOURCE_DIGEST
+    with open(tmp_path / "bond_force.py", "a") as f:
+        f.write("# an edit\n")
+    assert jit.source_digest(tmp_path) != jit.SOURCE_DIGEST

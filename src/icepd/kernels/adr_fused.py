@@ -23,17 +23,18 @@ as the unfused iteration, on any number of threads.
 
 from __future__ import annotations
 
-from numba import njit, prange
+from numba import prange
 
 from .bond_force import BLOCK, pair_block_linear, pair_block_nonlinear
 from .integrate import _row_totals, adr_measure_row, adr_update_coefficients, adr_update_row
+from .jit import kernel
 
 
 def _adr_sweep(linear: bool):
     """The fused ADR sweep for one bond law (a closure over the constant ``linear``, as
     :func:`icepd.kernels.bond_force._pair_sweep`: only the law a run uses is compiled)."""
 
-    @njit(parallel=True, cache=True, boundscheck=False)
+    @kernel(parallel=True, boundscheck=False)
     def adr_sweep(ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len, weight_volume, half, opposite,
                   want_energy, fx, fy, escr, tx, ty, flag, row_energy, row_broken_energy, row_broken_count,
                   u, v, f, body, row_has_body, inv_lam, f_old, update, damping, u_single, single,

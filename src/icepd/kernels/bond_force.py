@@ -60,7 +60,7 @@ import numpy as np
 from numba import njit, prange, types
 from numba.extending import overload
 
-from .jit import loop_body
+from .jit import helper, kernel, loop_body
 
 #: rows per block of :func:`pair_forces`; must be >= the largest |dj| of the
 #: stencil (3 for delta = 3.015 dx).  Fixed, so results do not depend on the
@@ -205,7 +205,7 @@ def _stretch_impl(ex, ey, length, inv_len, etax, etay):
 # pair kernel (Newton's third law)
 
 
-@njit(inline="always", boundscheck=False)
+@helper()
 def _row_totals(iy, want_energy, escr, broken_energy, broken, row_energy, row_broken_energy, row_broken_count):
     """Store row iy's outputs: the energy summed from ``escr[iy]`` (0 without ``want_energy``) and the breaks."""
     energy = 0.0
@@ -217,7 +217,7 @@ def _row_totals(iy, want_energy, escr, broken_energy, broken, row_energy, row_br
     row_broken_count[iy] = broken
 
 
-@njit(inline="always", boundscheck=False)
+@helper()
 def _segment(k, off_di, nx):
     """Columns of the bonds of offset k within a row: ``(ix0, jx0, n)``, node i = ix0 + t, j = jx0 + t."""
     di = off_di[k]
@@ -225,7 +225,7 @@ def _segment(k, off_di, nx):
     return ix0, max(0, di), min(nx, nx - di) - ix0
 
 
-@njit(inline="always", boundscheck=False)
+@helper()
 def _offset_constants(k, xi_x, xi_y, xi_len, weight_volume):
     """Per-offset constants of the bond laws, hoisted out of the loops (no division
     there but the nonlinear one by the current length):
@@ -236,7 +236,7 @@ def _offset_constants(k, xi_x, xi_y, xi_len, weight_volume):
     return xi_x[k], xi_y[k], length, one / length, one / (length * length), wv, wv / length
 
 
-@njit(inline="always", boundscheck=False)
+@helper()
 def _bond_linear(c, oc, etax, etay):
     """Linearised bond: ``(s, g, dir_x, dir_y)``, stretch and force ``g (dir_x, dir_y)`` along xi.
 
@@ -248,7 +248,7 @@ def _bond_linear(c, oc, etax, etay):
     return s, c * s * wv_len, ex, ey
 
 
-@njit(inline="always", boundscheck=False)
+@helper()
 def _bond_nonlinear(c, oc, etax, etay):
     """Nonlinear bond (Eqs 4-5): as :func:`_bond_linear`, force along xi + eta (``g`` includes 1/|xi + eta|)."""
     ex, ey, length, inv_len, inv_l2, wv, wv_len = oc
@@ -393,7 +393,7 @@ def _pair_sweep(linear: bool):
     function would get a new cache key in every process.)
     """
 
-    @njit(parallel=True, cache=True, boundscheck=False)
+    @kernel(parallel=True, boundscheck=False)
     def pair_sweep(ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len, weight_volume, half,
                    opposite, want_energy, fx, fy, escr, tx, ty, flag, row_energy, row_broken_energy,
                    row_broken_count):
@@ -524,7 +524,7 @@ def _gather_row(iy, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y,
     _row_totals(iy, want_energy, escr, broken_energy, broken, row_energy, row_broken_energy, row_broken_count)
 
 
-@njit(parallel=True, cache=True, boundscheck=False)
+@kernel(parallel=True, boundscheck=False)
 def gather_forces(ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len, weight_volume, linear,
                   want_energy, fx, fy, escr, row_energy, row_broken_energy, row_broken_count):
     """Gather the internal force density of every node and break overstretched bonds.

@@ -20,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from .jit import loop_body
+from .jit import kernel, loop_body
 
 
 @loop_body(_nrt=True)
@@ -42,7 +42,7 @@ def damage_row(iy, code, geometric, weight, out):
         out[iy, ix] = 1.0 - intact[ix] / total[ix] if total[ix] > 0.0 else 0.0
 
 
-@njit(parallel=True, cache=True, boundscheck=False)
+@kernel(parallel=True, boundscheck=False)
 def damage_field(code, geometric, weight, out):
     """``out = 1 - sum_k w_k (code_k != 0) / sum_k w_k geometric_k`` per node (0 where no geometric bond).
 
@@ -76,7 +76,7 @@ def census_row(iy, code, initial_code, grain_boundary_class, row_broken, row_bro
     row_broken_gb[iy] = broken_gb
 
 
-@njit(parallel=True, cache=True, boundscheck=False)
+@kernel(parallel=True, boundscheck=False)
 def broken_census(code, initial_code, grain_boundary_class, row_broken, row_broken_gb):
     """Count the directed bonds intact at t = 0 and broken now, all and grain-boundary ones.
 
@@ -123,7 +123,7 @@ def _slot(bits, ibits, cm, sm, km, mask):
     return _mix(ibits[0] ^ _mix(ibits[1] ^ _mix(np.uint64(km)))) & mask
 
 
-@njit(cache=True, boundscheck=False)
+@kernel(boundscheck=False)
 def _first_seen(c, s0, kind, alive, out, cs, ss, ks, slots, bits, ibits):
     """:func:`first_seen_classes` into tables of a given capacity: ``cs, ss, ks``
     (L,) receive the classes, ``slots`` (>= 2 L, a power of 2) int64 zeros is

@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from .jit import loop_body
+from .jit import kernel, loop_body
 
 # Row sums may be vectorised (reassociated within a row): a fixed order for a
 # given build, so still reproducible; never changes more than round-off.
@@ -21,6 +21,12 @@ _SUM_MATH = {"reassoc"}
 
 @loop_body()
 def kick_drift_row(iy, u, v, f, body, free, has_body, inv_rho, hdt, dt, kicks, drift, u_single, single):
+    """Row ``iy`` of :func:`kick_drift`: the kicks, then the drift, as two loops over the row.
+
+    The kick count is a select, not a branch, so LLVM keeps one loop per
+    ``has_body`` instead of a copy per combination of the run-time flags
+    (which cost compile time, not run time: the row is in L1 for the drift).
+    """
     nx = u.shape[2]
     for c in range(u.shape[0]):
         for ix in range(nx):
@@ -28,20 +34,20 @@ def kick_drift_row(iy, u, v, f, body, free, has_body, inv_rho, hdt, dt, kicks, d
             load = f[c, iy, ix] + body[c, iy, ix] if has_body else f[c, iy, ix]
             a = load * inv_rho
             a = a if free[c, iy, ix] != 0 else 0.0
-            vv = v[c, iy, ix]
-            if kicks >= 1:
-                vv = vv + hdt * a
-            if kicks >= 2:
-                vv = vv + hdt * a
-            v[c, iy, ix] = vv
-            if drift:
-                uu = u[c, iy, ix] + dt * vv
+            v0 = v[c, iy, ix]
+            v1 = v0 + hdt * a
+            v2 = v1 + hdt * a
+            v[c, iy, ix] = v2 if kicks >= 2 else (v1 if kicks == 1 else v0)
+    if drift:
+        for c in range(u.shape[0]):
+            for ix in range(nx):
+                uu = u[c, iy, ix] + dt * v[c, iy, ix]
                 u[c, iy, ix] = uu
                 if single:
                     u_single[c, iy, ix] = uu
 
 
-@njit(parallel=True, cache=True, boundscheck=False)
+@kernel(parallel=True, boundscheck=False)
 def kick_drift(u, v, f, body, free, has_body, inv_rho, hdt, dt, kicks, drift, u_single, single):
     """Velocity Verlet node update with acceleration ``a = free (f + body) / rho``.
 
@@ -66,13 +72,14 @@ def square_row(iy, v, free, row_sum):
     row_sum[iy] = s
 
 
-@njit(cache=True, boundscheck=False)
+@kernel(boundscheck=False, fastmath=_SUM_MATH)
 def masked_square_sum(v, free, row_sum):
     """``sum free v^2`` over all components, per row into ``row_sum`` (NY,), then in row order.
 
     Serial: it runs at history steps only (0.3 ms at N = 400), and a parallel
     loop would cost half a second more to compile; the row sums and their
-    order are those of a parallel loop, so the result is the same.
+    order are those of a parallel loop, and the total over rows is reassociated as
+    before, so the result is the same bit for bit.
     """
     ny = v.shape[1]
     for iy in range(ny):
@@ -84,7 +91,7 @@ def masked_square_sum(v, free, row_sum):
 
 
 
-@njit(cache=True, boundscheck=False)
+@kernel(boundscheck=False)
 def sparse_dot(flat, index, values):
     """``sum flat[index] * values`` in index order (serial, reproducible)."""
     s = 0.0
@@ -116,7 +123,7 @@ def adr_measure_row(iy, u, v, f, body, row_has_body, inv_lam, f_old, row_num, ro
     row_res[iy] = res
 
 
-@njit(cache=True, boundscheck=False)
+@kernel(boundscheck=False)
 def _row_totals(row_num, row_den, row_res):
     tn = 0.0
     td = 0.0
@@ -128,7 +135,7 @@ def _row_totals(row_num, row_den, row_res):
     return tn, td, tr
 
 
-@njit(parallel=True, cache=True, boundscheck=False, fastmath=_SUM_MATH)
+@kernel(parallel=True, boundscheck=False, fastmath=_SUM_MATH)
 def adr_measure(u, v, f, body, row_has_body, inv_lam, f_old, row_num, row_den, row_res):
     """First ADR pass over the nodes, after a force evaluation ``f``.
 
@@ -163,7 +170,7 @@ def adr_update_coefficients(damping):
     return (2.0 - damping) / (2.0 + damping), 2.0 / (2.0 + damping)
 
 
-@njit(parallel=True, cache=True, boundscheck=False)
+@kernel(parallel=True, boundscheck=False)
 def adr_update(u, v, f_new, inv_lam, damping, u_single, single):
     """Second ADR pass: ``v = ((2 - c) v + 2 f_new / lam) / (2 + c)``, ``u += v``.
 

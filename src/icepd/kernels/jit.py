@@ -34,8 +34,30 @@ may share memory with another one that is written (two views ``u[0]``,
 
 from __future__ import annotations
 
+import hashlib
+from pathlib import Path
+
 from numba import njit
+from numba.core.caching import FunctionCache
 from numba.core.compiler import Compiler
+
+#: the files whose functions the cached kernels compile in (a kernel of one file
+#: links code of the others: add a file here when a kernel calls into it)
+KERNEL_SOURCES = ("jit.py", "bond_force.py", "integrate.py", "adr_fused.py", "bond_state.py")
+
+
+def source_digest(directory: Path | None = None) -> str:
+    """sha256 (first 20 hex digits) of the :data:`KERNEL_SOURCES` files in ``directory`` (default: here)."""
+    here = Path(__file__).resolve().parent if directory is None else Path(directory)
+    h = hashlib.sha256()
+    for name in KERNEL_SOURCES:
+        h.update(name.encode())
+        h.update((here / name).read_bytes())
+    return h.hexdigest()[:20]
+
+
+#: digest of :data:`KERNEL_SOURCES`, part of every cached kernel's cache key
+SOURCE_DIGEST = source_digest()
 
 
 class LoopBodyCompiler(Compiler):
@@ -55,3 +77,44 @@ def loop_body(**options):
     options.setdefault("no_cpython_wrapper", True)  # called from compiled code only: no wrappers to compile
     options.setdefault("no_cfunc_wrapper", True)
     return njit(error_model="numpy", pipeline_class=LoopBodyCompiler, **options)
+
+
+def helper(**options):
+    """``njit`` for a small function of a loop body (a bond law, per-offset constants):
+    compiled once on its own and inlined by LLVM, instead of copied into each caller's numba IR
+    (``inline="always"``, which costs compile time at every call site).  Same arithmetic,
+    numpy's error model as the loop body's (no exception branch in the loop)."""
+    options.setdefault("boundscheck", False)
+    options.setdefault("_nrt", False)
+    options.setdefault("no_cpython_wrapper", True)
+    options.setdefault("no_cfunc_wrapper", True)
+    return njit(error_model="numpy", **options)
+
+
+class KernelCache(FunctionCache):
+    """numba's on-disk cache for a kernel, keyed also by :data:`SOURCE_DIGEST`.
+
+    numba checks a cached function against its own source file only, but a
+    kernel here links the compiled code of functions in other files (the
+    ADR sweep calls the pair kernel's block function of ``bond_force.py``):
+    after an edit there, numba would load the old code of the ADR sweep.
+    With the digest of all kernel sources in the key, any edit compiles anew.
+    The cache stays where numba puts it (``__pycache__`` beside the sources,
+    numba's user-wide cache directory when that is not writable, or
+    ``NUMBA_CACHE_DIR``), so it is shared by all processes of one install:
+    Dask workers and CI jobs compile once.
+    """
+
+    def _index_key(self, sig, codegen):
+        return super()._index_key(sig, codegen) + (SOURCE_DIGEST,)
+
+
+def kernel(**options):
+    """``njit(**options)`` with the on-disk cache of :class:`KernelCache` (instead of ``cache=True``)."""
+
+    def decorate(func):
+        dispatcher = njit(**options)(func)
+        dispatcher._cache = KernelCache(dispatcher.py_func)  # what ``cache=True`` does, with our key
+        return dispatcher
+
+    return decorate
