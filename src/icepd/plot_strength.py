@@ -95,17 +95,20 @@ def sweep_strength_plot(rows: list[dict], path: Path) -> Path:
     for r in done:
         series.setdefault((r.get("material.gbc"), r.get("grid.nx")), []).append(r)
     fig, ax = plt.subplots(figsize=(7, 4.8), constrained_layout=True)
-    for n, (key, members) in enumerate(sorted(series.items(), key=lambda kv: tuple(str(v) for v in kv[0]))):
+    gbcs = sorted({k[0] for k in series}, key=str)
+    grids = sorted({k[1] for k in series}, key=str)
+    for key, members in sorted(series.items(), key=lambda kv: tuple(str(v) for v in kv[0])):
         gbc, nx = key
         label = f"GBC = {gbc}" + (f", nx = {nx}" if nx is not None else "")
         d = np.array([float(r["grains.mean_size"]) for r in members]) * 1e3
         s = np.array([float(r["strength"]) for r in members]) / 1e6
-        color, marker = f"C{n % 10}", "o" if nx is None or n % 2 == 0 else "s"
+        color = f"C{gbcs.index(gbc) % 10}"  # colour: GBC; marker and line: resolution
+        marker, line = ("o", "-") if grids.index(nx) % 2 == 0 else ("s", "--")
         ax.plot(d ** -0.5, s, marker, color=color, ms=3, alpha=0.5)
         sizes = np.unique(d)
         means = np.array([s[d == v].mean() for v in sizes])
         stds = np.array([s[d == v].std(ddof=1) if np.count_nonzero(d == v) > 1 else 0.0 for v in sizes])
-        ax.errorbar(sizes ** -0.5, means, yerr=stds, color=color, marker=marker, capsize=3, label=label)
+        ax.errorbar(sizes ** -0.5, means, yerr=stds, color=color, marker=marker, ls=line, capsize=3, label=label)
     ax.set_xlabel("d$^{-1/2}$ (mm$^{-1/2}$), d = mean grain size")
     ax.set_ylabel("tensile strength (MPa)")
     ax.set_title("tensile strength against grain size (mean ± std over microstructures)")
