@@ -34,9 +34,9 @@ def critical_stress(case) -> tuple[float, dict]:
 
 
 def test_griffith_coarse():
-    """delta = a / 3.3 (nx = 40): the horizon is a third of the half crack, so the PD crack tip is
-    blunt on the scale of a; measured 1.16x Griffith here against 1.04x at delta = a / 10
-    (docs/strength.md).  Bound: 20%."""
+    """delta = a / 3.3 (nx = 40): the horizon is a third of the half crack, a coarse check that the
+    solver, the crack and the strength measure hang together; measured 1.07x Griffith here, 1.13x at
+    delta = a / 10 with delta = 3 dx, 0.98x with delta = 4 dx (docs/strength.md).  Bound: 20%."""
     case = center_crack(40)
     sigma, s = critical_stress(case)
     theory = griffith_stress(0.0125, case.plate.lx)
