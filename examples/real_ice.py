@@ -3,8 +3,15 @@
     python examples/real_ice.py floor            # FEM floor of the Cauchy relation vs q (FEM only, ~1.5 min)
     python examples/real_ice.py table [KEY=VALUE ...]   # both laws vs a real-ice FEM, 5 cases (~20 min)
     python examples/real_ice.py fracture         # fracture study at N = 200 with the fitted law (~1 min)
+    python examples/real_ice.py resolution [--sizes 100,200,300] [--cases "single grain 45,double grain"]
+                                           [--fem-h 6e-6] [--out FILE.json]   # fitted law vs real ice at several N
 
 ``table`` takes case overrides for every case, e.g. ``grid.nx=100 grid.ny=100``.
+``resolution``: N nodes across the 1.2 mm (single and double grain) or 12 mm
+(polycrystal) height, ``nx = N lx / ly`` (the double grain at N = 150 is its
+paper grid, 300 x 150); the FEM mesh h is ``--fem-h`` in m (default: the case
+file's own PD spacing, i.e. the paper's h = dx mesh, for every N), solved once
+per case and sampled at each N's nodes; ``--fem-h dx``: h = dx at each N.
 """
 
 from __future__ import annotations
@@ -12,6 +19,7 @@ from __future__ import annotations
 import json
 import math
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -83,6 +91,79 @@ def table(extra=()) -> dict:
     return rows
 
 
+def resolution(sizes=(100, 200, 300, 400), labels=("single grain 45", "double grain"), fem_h=None,
+               out: str | None = None) -> dict:
+    """The fitted law against the real-ice FEM at N nodes across the height, for each N in ``sizes``.
+
+    Per case and N: fitted PD (linear, ADR 1e-7) against the FEM of real ice
+    (``fitted``), against the FEM of the Cauchy tensor it represents
+    (``pd_vs_own_fem``), and that FEM against real ice (``cauchy_gap``); all
+    rel. L2 at the real PD nodes.  Only the fitted law is solved (no paper-law
+    PD).  The two FEM solutions (quad2, h = ``fem_h`` in m, default the case
+    file's PD spacing) do not depend on N: solved once per case, checked to be
+    the same material at every N, sampled at each N's nodes.  ``fem_h = "dx"``:
+    one element per PD cell at each N instead (the FEM then sees the PD's
+    pixelated grains, which matters for the polycrystal; two solves per N).  Rows are printed as
+    they finish (JSON) and, with ``out``, rewritten to that file after each.
+    """
+    from icepd.fem import solve_plate
+    from icepd.model import build_model
+    from icepd.runner import run
+    from icepd.validate import check_case, fem_stiffness, field_errors, real_ice_stiffness
+
+    runs = {label: (name, overrides) for name, overrides, label in RUNS}
+    rows, fem_cache = [], {}
+    for label in labels:
+        name, overrides = runs[label]
+        base = icepd.load_case(CASES / f"{name}.toml", [*overrides, "material.crystal=fitted"])
+        for n in sizes:
+            nx = round(n * base.plate.lx / base.plate.ly)
+            case = icepd.load_case(CASES / f"{name}.toml",
+                                   [*overrides, "material.crystal=fitted", f"grid.nx={nx}", f"grid.ny={n}"])
+            h = base.dx if fem_h is None else case.dx if fem_h == "dx" else float(fem_h)
+            traction = check_case(case)
+            t0 = time.perf_counter()
+            model = build_model(case)
+            result = run(case, out=None, quiet=True, model=model, figures=False)
+            x, u_pd = result.x[result.real], result.u[result.real]
+            pd_seconds = time.perf_counter() - t0
+            # The FEM material at this N, as a key: it must be the same at every N to reuse the solves.
+            k, pc = model.constants, model.polycrystal
+            key = (label, h, tuple(k["q_represented"]), pc.seeds.tobytes(), pc.theta.tobytes())
+            t0 = time.perf_counter()
+            if key not in fem_cache:
+                fem_cache.clear()
+                fem_cache[key] = [solve_plate(case.plate.lx, case.plate.ly, at, traction, bottom="clamped",
+                                              mesh_size=h, element="quad2")
+                                  for at in (fem_stiffness(model), real_ice_stiffness(model))]
+            u_own, u_real = (sol.sample(x) for sol in fem_cache[key])
+            fem_seconds = time.perf_counter() - t0
+            pick = lambda a, b: {c: e["rel_l2"] for c, e in field_errors(a, b).items()}  # noqa: E731
+            s = result.summary
+            rows.append({"case": label, "n": n, "grid": [case.grid.nx, case.grid.ny], "dx": case.dx,
+                         "horizon": case.horizon, "fem_h": h, "nodes": int(result.real.sum()),
+                         "fitted": pick(u_pd, u_real), "cauchy_gap": pick(u_own, u_real),
+                         "pd_vs_own_fem": pick(u_pd, u_own), "iterations": s["iterations"],
+                         "converged": s["converged"], "fit_residual_max": k.get("fit_residual_max"),
+                         "pd_seconds": pd_seconds, "fem_seconds": fem_seconds})
+            print(json.dumps(rows[-1]), flush=True)
+            if out is not None:
+                Path(out).write_text(json.dumps(rows, indent=1) + "\n")
+    return {"rows": rows}
+
+
+def _options(argv, names):
+    """``--name value`` pairs of ``argv`` for the allowed ``names``; exits with a message otherwise."""
+    opts = {}
+    if len(argv) % 2:
+        sys.exit(f"options come in pairs (--name value), got {argv}")
+    for flag, value in zip(argv[::2], argv[1::2]):
+        if flag.lstrip("-") not in names or not flag.startswith("--"):
+            sys.exit(f"unknown option {flag!r}; allowed: {', '.join('--' + n for n in names)}")
+        opts[flag[2:]] = value
+    return opts
+
+
 def fracture(n: int = 200, laws=(("fitted", 0.5), ("fitted", 1.0), ("fitted", 2.0), ("paper", 1.0))) -> list:
     """The paper's fracture study (cases/fracture.toml) at N = n for the given (law, GBC) pairs."""
     keys = ("intergranular_fraction", "gb_bond_share", "intergranular_ratio", "damaged_area_fraction",
@@ -107,5 +188,14 @@ if __name__ == "__main__":
         table(sys.argv[2:])
     elif what == "fracture":
         fracture()
+    elif what == "resolution":
+        o = _options(sys.argv[2:], ("sizes", "cases", "fem-h", "out"))
+        known = [label for _, _, label in RUNS]
+        cases = [c.strip() for c in o.get("cases", "single grain 45,double grain").split(",")]
+        if any(c not in known for c in cases):
+            sys.exit(f"--cases: each one of {known}, got {cases}")
+        sizes = [int(v) for v in o.get("sizes", "100,200,300,400").split(",")]
+        fem_h = o.get("fem-h")
+        resolution(sizes, cases, fem_h if fem_h in (None, "dx") else float(fem_h), o.get("out"))
     else:
-        sys.exit(f"unknown: {what} (floor | table | fracture)")
+        sys.exit(f"unknown: {what} (floor | table | fracture | resolution)")
