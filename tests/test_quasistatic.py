@@ -48,10 +48,22 @@ def test_griffith_coarse():
 @pytest.mark.slow
 @pytest.mark.xfail(strict=True, reason="measured 1.13x Griffith at delta = a/10 (nx = 120): the peak of brittle "
                    "bonds on the m = 3 lattice exceeds LEFM (first bond failure at 1.04x, growth in jumps with "
-                   "arrests); the same with single-bond cascades; docs/strength.md 'Griffith'")
+                   "arrests); the same with single-bond cascades; with delta = 4 dx it is 1.046x (next test); "
+                   "docs/strength.md 'Griffith'")
 def test_griffith_fine():
     """delta <= a / 10 (nx = 124: delta = 1.236 mm, a = 12.5 mm): within 10% of Griffith (Feddersen)."""
     case = center_crack(124)
+    assert case.horizon <= 0.0125 / 10
+    sigma, _ = critical_stress(case)
+    theory = griffith_stress(0.0125, case.plate.lx)
+    assert abs(sigma / theory - 1.0) < 0.10, (sigma, theory)
+
+
+@pytest.mark.slow
+def test_griffith_fine_horizon_4dx():
+    """delta = 4.015 dx <= a / 10 (nx = 162: delta = 1.239 mm): within 10% of Griffith; measured 1.046x
+    (about 11 min on 2 cores).  The 13% of delta = 3 dx is the lattice's, not the solver's."""
+    case = center_crack(162, "grid.horizon_factor=4.015")
     assert case.horizon <= 0.0125 / 10
     sigma, _ = critical_stress(case)
     theory = griffith_stress(0.0125, case.plate.lx)
