@@ -60,3 +60,15 @@ def test_cached_kernels_are_keyed_by_all_kernel_sources(tmp_path):
     with open(tmp_path / "bond_force.py", "a") as f:
         f.write("# an edit\n")
     assert jit.source_digest(tmp_path) != jit.SOURCE_DIGEST
+
+
+def test_kernels_cached_is_false_on_an_empty_cache(tmp_path):
+    """The CLI's 'compiling ...' notice: an empty cache directory holds no entry of the present sources."""
+    import os
+    import subprocess
+    import sys
+
+    code = "from icepd.kernels.cache import kernels_cached; print(kernels_cached())"
+    out = subprocess.run([sys.executable, "-c", code], env=dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path)),
+                         capture_output=True, text=True, check=True).stdout.strip()
+    assert out == "False"

@@ -18,10 +18,23 @@ def index_path(kernel) -> str | None:
     return getattr(cache_file, "_index_path", None)
 
 
+def has_current_entry(kernel) -> bool:
+    """Whether ``kernel``'s cache index holds an entry compiled from the present kernel sources
+    (keys end with :data:`icepd.kernels.jit.SOURCE_DIGEST`; numba drops an index whose source
+    file changed)."""
+    from .jit import SOURCE_DIGEST
+
+    path = index_path(kernel)
+    if not path or not os.path.isfile(path):
+        return False
+    try:
+        index = kernel._cache._cache_file._load_index()
+    except Exception:  # unreadable or another numba's format: it will be recompiled
+        return False
+    return any(isinstance(key, tuple) and key and key[-1] == SOURCE_DIGEST for key in index)
+
+
 def kernels_cached() -> bool:
-    """True when every cached kernel has an index file on disk (some variant of it was compiled before)."""
-    for kernel in compiled_kernels():
-        path = index_path(kernel)
-        if not path or not os.path.isfile(path):
-            return False
-    return True
+    """True when every cached kernel has an entry from the present sources on disk (some variant
+    of it was compiled before): then a run loads, rather than compiles, what it uses (usually)."""
+    return all(has_current_entry(kernel) for kernel in compiled_kernels())
