@@ -258,3 +258,14 @@ def test_every_step_ends_without_an_overstretched_bond(cascade):
     ratio = (bonds.B @ u) / bonds.length / bonds.s0
     assert ratio.max() < 1.0 - 0.5 * case.solver.break_band
     assert res.summary["unstable_steps"] and res.history["broken_interior"][-1] > 0
+
+
+def test_solve_cap_stops_the_run_with_a_message():
+    """solver.max_solves caps the solves of one load step: the run stops there and says why."""
+    from icepd.solvers.quasistatic import report_lines
+
+    result = run(center_crack(30, "solver.max_solves=2"))
+    s = result.summary
+    assert s["stopped"] is not None and "solver.max_solves = 2" in s["stopped"], s["stopped"]
+    assert s["steps_done"] < s["load_steps"] and not s["complete_failure"]
+    assert any(line.startswith("STOPPED: ") for line in report_lines(s))
