@@ -46,7 +46,7 @@ def test_griffith_coarse():
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="measured 1.13x Griffith at delta = a/10 (nx = 120): the peak of brittle "
+@pytest.mark.xfail(strict=True, reason="measured 1.13x Griffith at delta = a/10 (1.129x at nx = 120, 1.132x at nx = 124): the peak of brittle "
                    "bonds on the m = 3 lattice exceeds LEFM (first bond failure at 1.04x, growth in jumps with "
                    "arrests); the same with single-bond cascades; with delta = 4 dx it is 1.046x (next test); "
                    "docs/strength.md 'Griffith'")
