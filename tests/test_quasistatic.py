@@ -46,10 +46,10 @@ def test_griffith_coarse():
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="measured 1.13x Griffith at delta = a/10 (1.129x at nx = 120, 1.132x at nx = 124): the peak of brittle "
-                   "bonds on the m = 3 lattice exceeds LEFM (first bond failure at 1.04x, growth in jumps with "
-                   "arrests); the same with single-bond cascades; with delta = 4 dx it is 1.046x (next test); "
-                   "docs/strength.md 'Griffith'")
+@pytest.mark.xfail(strict=True, reason="measured 1.13x Griffith at delta = a/10 (1.129x at nx = 120, "
+                   "1.132x at nx = 124): the peak of brittle bonds on the m = 3 lattice exceeds LEFM (first "
+                   "bond failure at 1.04x, growth in jumps with arrests); the same with single-bond cascades; "
+                   "with delta = 4 dx it is 1.046x (next test); docs/strength.md 'Griffith'")
 def test_griffith_fine():
     """delta <= a / 10 (nx = 124: delta = 1.236 mm, a = 12.5 mm): within 10% of Griffith (Feddersen)."""
     case = center_crack(124)
@@ -133,9 +133,9 @@ def test_elastic_stiffness_matches_adr():
 
 
 def fem_stiffness(model, displacement: float) -> float:
-    """Plane-stress FEM (scikit-fem, bilinear quads (biquadratic ones differ by 0.3% at nx = 60) on the cells of the real nodes that exist, E, nu = 1/3):
-    u_y = 0 at y = 0, u_y = ``displacement`` at y = ly, u_x pinned at one bottom node; returns the
-    reaction on the top edge over the displacement (N/m)."""
+    """Plane-stress FEM (scikit-fem; bilinear quads on the cells of the real nodes that exist, biquadratic
+    ones differ by 0.3% at nx = 60; E, nu = 1/3): u_y = 0 at y = 0, u_y = ``displacement`` at y = ly,
+    u_x pinned at one bottom node; returns the reaction on the top edge over the displacement (N/m)."""
     from skfem import Basis, BilinearForm, ElementQuad1, ElementVector, MeshQuad, asm, condense, solve
 
     lat, b = model.lattice, model.case.plate.thickness
@@ -159,7 +159,8 @@ def fem_stiffness(model, displacement: float) -> float:
     def stiffness(u, v, w):
         eu, ev = 0.5 * (u.grad + u.grad.transpose((1, 0, 2, 3))), 0.5 * (v.grad + v.grad.transpose((1, 0, 2, 3)))
         tr_u, tr_v = eu[0, 0] + eu[1, 1], ev[0, 0] + ev[1, 1]
-        return c * ((1 - nu) * (eu[0, 0] * ev[0, 0] + eu[1, 1] * ev[1, 1] + 2 * eu[0, 1] * ev[0, 1]) + nu * tr_u * tr_v) * b
+        shear = eu[0, 0] * ev[0, 0] + eu[1, 1] * ev[1, 1] + 2 * eu[0, 1] * ev[0, 1]
+        return c * ((1 - nu) * shear + nu * tr_u * tr_v) * b
 
     K = asm(stiffness, basis)
     ly = model.case.plate.ly

@@ -465,13 +465,15 @@ def quasistatic_main(quick: bool = False, as_json: bool = False, sizes: list[int
     and 200; quick 40) to complete failure, and the default three-point bending beam (quick: 60 x 12)."""
     sizes = list(sizes) if sizes else ([40] if quick else [100, 200])
     runs = [("center_crack", center_crack_square(n) + [f"solver.cascade={cascade}"]) for n in sizes]
-    runs.append(("three_point_bending", (["grid.nx=60", "grid.ny=12"] if quick else []) + [f"solver.cascade={cascade}"]))
+    beam = ["grid.nx=60", "grid.ny=12"] if quick else []
+    runs.append(("three_point_bending", beam + [f"solver.cascade={cascade}"]))
     recs = []
     for name, over in runs:
         rec = quasistatic_record(name, over)
         recs.append(rec)
         if not as_json:
-            print(f"  {name} {rec['grid'][0]}x{rec['grid'][1]}: {rec['solver_seconds']:.1f} s", file=sys.stderr, flush=True)
+            print(f"  {name} {rec['grid'][0]}x{rec['grid'][1]}: {rec['solver_seconds']:.1f} s", file=sys.stderr,
+                  flush=True)
     if as_json:
         print(json.dumps(recs, indent=2))
         return 0
@@ -481,7 +483,8 @@ def quasistatic_main(quick: bool = False, as_json: bool = False, sizes: list[int
           "Mbond/s | broken | failed |")
     print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|")
     for r in recs:
-        print(f"| {r['case']} | {r['grid'][0]}x{r['grid'][1]} | {r['degrees_of_freedom']:,d} | {r['solver_seconds']:.1f} | "
+        print(f"| {r['case']} | {r['grid'][0]}x{r['grid'][1]} | {r['degrees_of_freedom']:,d} | "
+              f"{r['solver_seconds']:.1f} | "
               f"{r['steps_done']}/{r['load_steps']} | {r['solves_per_step']:.1f} | {r['cg_iterations_per_step']:.1f} | "
               f"{r['factorisations']} ({r['factor_seconds']:.1f}) | {r['solves_per_second']:.2f} | "
               f"{r['bond_updates_per_second'] / 1e6:.1f} | {r['broken_bonds']} | {r['complete_failure']} |")
