@@ -12,9 +12,13 @@ force density ``stick |w|`` (stick = rho / dt) that stops the sliding within
 one step, so that an explicit step cannot reverse it (sticking).  The
 contact potential density is k (d_c - d)^2 / 2.  Arrays are (NY, NX); node
 coordinates are ``x_first + ix dx``, ``y_first + iy dx`` plus u.  Nodes
-outside the body's bounding box widened by d_c (``box``) are skipped after
-two compares; ``active`` (uint8) marks the nodes that take part.  Rows are
-summed in row order, so the totals are the same for any number of threads.
+outside the body's bounding box widened by d_c (``box``) are skipped: a
+branch-free first pass over each row finds whether any of its nodes is in
+the box, and only such rows run the full loop; ``active`` (uint8) marks the
+nodes that take part.  Rows are summed in row order.  The rigid-body kernel
+runs on one thread: the scan costs 0.15 ms at N = 400, less than waking the
+thread pool for a second parallel region per step would (it measured
+0.22-0.29 ms parallel, 0.39 ms before the first pass).
 """
 
 from __future__ import annotations
@@ -79,7 +83,7 @@ def polygon_distance(px, py, verts, normals):
     return 0.0, normals[edge, 0], normals[edge, 1]
 
 
-@njit(parallel=True, cache=True, boundscheck=False)
+@njit(parallel=False, cache=True, boundscheck=False)
 def contact_forces(ux, uy, vx, vy, active, x_first, y_first, dx, kind, circle, verts, normals, box, distance,
                    stiffness, mu, body_vx, body_vy, stick, tx, ty, fx, fy, rows):
     """Add the contact force densities of one body to ``fx, fy`` (NY, NX); return totals.
@@ -107,7 +111,15 @@ def contact_forces(ux, uy, vx, vy, active, x_first, y_first, dx, kind, circle, v
         tmin = math.inf
         tmax = -math.inf
         dmin = math.inf
+        # a branch-free (vectorised) first pass: does any node of this row lie in the box?
+        # Most rows have none and skip the full loop (same results: they add nothing;
+        # a node at a NaN position, i.e. a run that has blown up, counts as outside).
+        hits = 0
         for ix in range(nx):
+            px = x_first + ix * dx + ux[iy, ix]
+            py = y_ref + uy[iy, ix]
+            hits += (px >= box[0]) & (px <= box[1]) & (py >= box[2]) & (py <= box[3])
+        for ix in range(nx if hits > 0 else 0):
             px = x_first + ix * dx + ux[iy, ix]
             py = y_ref + uy[iy, ix]
             if px < box[0] or px > box[1] or py < box[2] or py > box[3] or active[iy, ix] == 0:
