@@ -4,7 +4,7 @@ For each N (the fracture case at N x N nodes, a short dynamic run), a fresh
 process (``--probe N``) measures:
 
 - ``build_seconds``: wall time of :func:`icepd.model.build_model`;
-- ``build_peak_bytes``: the process's peak resident memory (``ru_maxrss``)
+- ``build_peak_bytes``: the process's peak resident memory (``VmHWM``)
   when the model is built (imports included);
 - ``solver_steady_bytes``: the largest resident memory sampled at the
   solver's history steps (model and solver state in memory);
@@ -12,7 +12,7 @@ process (``--probe N``) measures:
   (:func:`icepd.runner.run` without figures: solve, result arrays, HDF5 and VTU);
 - ``memory_bytes``: :meth:`icepd.model.Model.memory_bytes`, the prediction.
 
-Peaks are whole-process numbers (Linux ``ru_maxrss``), so they include the
+Peaks are whole-process numbers (Linux ``VmHWM``), so they include the
 interpreter and the libraries (the ``baseline_bytes`` right after import).
 Run one size at a time on a shared machine; sizes run one after another.
 ``python benchmarks/run.py --memory`` calls this and adds the records to
@@ -40,6 +40,18 @@ def _rss() -> int:
 
 
 def _peak() -> int:
+    """Peak resident memory of this process image (bytes): ``VmHWM`` of /proc/self/status.
+
+    Not ``ru_maxrss``: Linux carries that over an exec from the parent's image, so a
+    probe started from a large process (a test session) would report the parent's peak.
+    """
+    try:
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) * 1024  # kB
+    except OSError:
+        pass
     import resource
 
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024  # kB on Linux
