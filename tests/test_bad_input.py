@@ -14,39 +14,13 @@ from pathlib import Path
 import pytest
 
 from icepd.cli import main
+from test_case_cli import TINY_DYNAMIC
 
 ROOT = Path(__file__).resolve().parents[1]
 
-TINY = """\
-name = "tiny"
-description = "12 x 12 isotropic plate pulled apart, one notch"
-[plate]
-lx = 1.0e-3
-ly = 1.0e-3
-[grid]
-nx = 12
-ny = 12
-[material]
-model = "isotropic"
-[solver]
-kind = "dynamic"
-dt = 2.0e-9
-steps = 20
-history_every = 10
-[[bc]]
-type = "velocity"
-edge = "left"
-component = "x"
-value = -1.0
-[[bc]]
-type = "velocity"
-edge = "right"
-component = "x"
-value = 1.0
-[[precrack]]
-start = [0.5e-3, 1.0e-3]
-end = [0.5e-3, 0.8e-3]
-"""
+# the 12 x 12 dynamic plate of the case/CLI tests, with fewer steps and a description
+TINY = ('description = "12 x 12 isotropic plate pulled apart, one notch"\n'
+        + TINY_DYNAMIC.lstrip("\n").replace("steps = 40", "steps = 20"))
 
 ICE = TINY.replace('model = "isotropic"', 'model = "ice"') + "[grains]\ncount = 3\nseed = 1\n"
 
