@@ -38,10 +38,14 @@ TWO_GRAINS = {
 
 
 def case(base, **changes):
+    """``base`` with ``table.key=value`` changes (None removes the key), validated."""
     data = copy.deepcopy(base)
     for key, value in changes.items():
         table, name = key.split(".")
-        data[table][name] = value
+        if value is None:
+            data[table].pop(name, None)
+        else:
+            data[table][name] = value
     return case_from_dict(data)
 
 

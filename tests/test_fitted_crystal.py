@@ -17,34 +17,15 @@ from icepd.case import CaseError, case_from_dict
 from icepd.model import build_model
 from icepd.runner import info
 
-TRACTION = [{"type": "traction", "edge": "top", "component": "y", "value": 600.0e6}]
-GRAIN = {
-    "plate": {"lx": 1.2e-3, "ly": 1.2e-3, "thickness": 1.0e-3},
-    "grid": {"nx": 20, "ny": 20, "horizon_factor": 3.015},
-    "material": {"model": "ice", "crystal": "fitted"},
-    "grains": {"seeds": [[0.6e-3, 0.6e-3]], "theta_deg": 30.0},
-    "solver": {"kind": "static", "kinematics": "linear"},
-    "bc": TRACTION,
-}
-TWO_GRAINS = {
-    "plate": {"lx": 2.4e-3, "ly": 1.2e-3, "thickness": 1.0e-3},
-    "grid": {"nx": 24, "ny": 12, "horizon_factor": 3.015},
-    "material": {"model": "ice", "crystal": "fitted"},
-    "grains": {"seeds": [[0.6e-3, 0.6e-3], [1.8e-3, 0.6e-3]], "theta_deg": [-45.0, 17.0]},
-    "solver": {"kind": "static", "kinematics": "linear"},
-    "bc": TRACTION,
-}
+import test_crystal
 
-
-def case(base, **changes):
-    data = copy.deepcopy(base)
-    for key, value in changes.items():
-        table, name = key.split(".")
-        if value is None:
-            data[table].pop(name, None)
-        else:
-            data[table][name] = value
-    return case_from_dict(data)
+TRACTION = test_crystal.TRACTION
+# the crystal tests' one- and two-grain plates with the fitted law (and angles off the lattice)
+GRAIN = {**test_crystal.GRAIN, "material": {"model": "ice", "crystal": "fitted"},
+         "grains": {"seeds": [[0.6e-3, 0.6e-3]], "theta_deg": 30.0}}
+TWO_GRAINS = {**test_crystal.TWO_GRAINS, "material": {"model": "ice", "crystal": "fitted"},
+              "grains": {"seeds": [[0.6e-3, 0.6e-3], [1.8e-3, 0.6e-3]], "theta_deg": [-45.0, 17.0]}}
+case = test_crystal.case
 
 
 def node_energy(model, iy, ix, eps):
