@@ -100,11 +100,8 @@ def _announce_compile(quiet: bool) -> None:
 
 
 def cmd_run(args) -> int:
-    from .model import build_model
-    from .runner import run
-    from .solvers.explicit import check_time_step
-
     from . import checkpoint
+    from .background import BackgroundProcess
     from .case import CaseError
 
     if args.resume:
@@ -119,6 +116,14 @@ def cmd_run(args) -> int:
         out = Path(args.out) if args.out else default_out(case.name)
         _refuse_stopped_run(out, getattr(args, "overwrite", False))
         check_out_dir(out, args.overwrite)
+    if case.output.figures and not args.no_figures:
+        # a second process imports the plotting libraries now, while this one imports
+        # numba and builds the model, and draws the figures at the end (background.py)
+        args.background = BackgroundProcess.start()
+    from .model import build_model
+    from .runner import run
+    from .solvers.explicit import check_time_step
+
     model = build_model(case)
     if case.solver.kind == "dynamic":
         check_time_step(model, case.solver.dt)
@@ -127,7 +132,8 @@ def cmd_run(args) -> int:
         step = checkpoint.read_meta(checkpoint.checkpoint_path(out))["step"]
         print(f"resuming {out} after step {step} of {case.solver.steps}", file=sys.stderr, flush=True)
     try:
-        result = run(case, out, quiet=args.quiet, model=model, figures=not args.no_figures, resume=bool(args.resume))
+        result = run(case, out, quiet=args.quiet, model=model, figures=not args.no_figures, resume=bool(args.resume),
+                     background=args.background)
     except checkpoint.Interrupted as stop:
         print(f"icepd: {stop}\n  resume with: {stop.resume_command()}", file=sys.stderr, flush=True)
         return checkpoint.EXIT_INTERRUPTED
@@ -359,12 +365,13 @@ COMMANDS = {"run": cmd_run, "info": cmd_info, "plot": cmd_plot, "validate": cmd_
 
 def main(argv=None) -> int:
     """Entry point; returns the exit status (2: bad input, 1: internal error or a failed sweep run)."""
-    from .case import CaseError
-
     try:
         args = build_parser().parse_args(argv)
     except SystemExit as exc:  # argparse printed the usage and the error (status 2), or --help (0)
         return exc.code if isinstance(exc.code, int) else EXIT_BAD_INPUT
+    args.background = None  # icepd run may start one (cmd_run); closed here whatever happens
+    from .case import CaseError
+
     try:
         return COMMANDS[args.command](args)
     except CaseError as exc:
@@ -385,6 +392,9 @@ def main(argv=None) -> int:
         print(f"icepd: internal error (a bug, not your input): {type(exc).__name__}: {text}; "
               f"full traceback in {where}", file=sys.stderr)
         return 1
+    finally:
+        if args.background is not None:
+            args.background.close()
 
 
 def _write_traceback(argv) -> str:
@@ -399,5 +409,23 @@ def _write_traceback(argv) -> str:
     return path
 
 
+def console() -> None:
+    """The ``icepd`` command: :func:`main`, exit with its status.
+
+    After ``icepd run`` the process ends at once (``os._exit``, streams
+    flushed): every file is written and closed by then, and the interpreter's
+    own shutdown (freeing numba's compiled code and the OpenMP threads) took
+    0.25-0.4 s of the main job's 5 s.
+    """
+    status = main()
+    if sys.argv[1:2] == ["run"]:
+        import os
+
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(status)
+    sys.exit(status)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    console()

@@ -11,13 +11,16 @@ import json
 import os
 import shutil
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import h5py
 import meshio
 import numpy as np
 
 from . import __version__
-from .result import Result
+
+if TYPE_CHECKING:
+    from .result import Result
 
 
 def quad_cells(exists: np.ndarray) -> np.ndarray:
@@ -112,15 +115,34 @@ def atomic_directory(out: Path, build) -> Path:
     return out
 
 
-def write_run(out: Path, result: Result, figures: bool = True) -> Path:
-    """Write ``result.h5``, ``fields.vtu``, ``summary.json``, ``case.toml`` and figures."""
+def write_run(out: Path, result: Result, figures: bool = True, background=None) -> Path:
+    """Write ``result.h5``, ``fields.vtu``, ``summary.json``, ``case.toml`` and figures.
+
+    With ``background`` (a :class:`icepd.background.BackgroundProcess`) the
+    figures are drawn there while this process writes the other files; if it
+    cannot, they are drawn here.  The directory is the same either way.
+    """
 
     def build(tmp: Path):
+        draw = figures and result.case.output.figures
+        drawing = False
+        if draw and background is not None:
+            from .plot import figure_data
+
+            data, lx, ly, title = figure_data(result)
+            drawing = background.submit("figures", data, str(tmp), lx, ly, title)
         (tmp / "case.toml").write_text(result.case.to_toml())
         write_h5(tmp / "result.h5", result)
         if result.case.output.vtu:
             write_vtu(tmp / "fields.vtu", result)
-        if figures and result.case.output.figures:
+        if drawing:
+            from .background import BackgroundError
+
+            try:
+                background.result()
+            except BackgroundError:
+                drawing = False
+        if draw and not drawing:
             from .plot import plot_result
 
             plot_result(result, tmp)

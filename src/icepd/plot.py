@@ -242,6 +242,14 @@ def damage_montage(runs: list[dict], rows: list, cols: list, row_label: str, col
 
 def plot_result(result, out: Path) -> list[Path]:
     """Figures of a :class:`~icepd.result.Result` into ``out``."""
+    data, lx, ly, title = figure_data(result)
+    return plot_arrays(data, out, lx, ly, title=title)
+
+
+def figure_data(result) -> tuple[dict, float, float, str]:
+    """The arguments of :func:`plot_arrays` for a :class:`~icepd.result.Result`:
+    (arrays and shapes, plate lx (m), plate ly (m), title); plain data that pickles
+    (the figure process of :mod:`icepd.background` draws from it)."""
     data = {"x": result.x, "grid_index": result.grid_index, "u": result.u, "damage": result.damage,
             "history": result.history}
     if result.kind == "quasistatic":
@@ -256,7 +264,7 @@ def plot_result(result, out: Path) -> list[Path]:
 
     data.update(contact_data_from_result(result))
     p = result.case.plate
-    return plot_arrays(data, out, p.lx, p.ly, title=result.case.name)
+    return data, p.lx, p.ly, result.case.name
 
 
 def plot_run_dir(run_dir: Path) -> list[Path]:

@@ -85,7 +85,7 @@ def energy_balance_error(history: dict) -> float:
 
 
 def run(case: Case, out: str | Path | None = None, *, quiet: bool = True, observers: Sequence = (),
-        model: Model | None = None, figures: bool = True, resume: bool = False) -> Result:
+        model: Model | None = None, figures: bool = True, resume: bool = False, background=None) -> Result:
     """Run ``case``; write a run directory to ``out`` when given.  Returns a :class:`Result`.
 
     A dynamic run with ``out`` writes checkpoints beside it (``solver.checkpoint_every``,
@@ -93,6 +93,8 @@ def run(case: Case, out: str | Path | None = None, *, quiet: bool = True, observ
     SIGTERM / SIGINT stop it after the current step with a checkpoint, raising
     :class:`icepd.checkpoint.Interrupted`.  ``resume=True`` continues from the
     checkpoint of ``out`` (same case); the checkpoint is removed once ``out`` is written.
+    ``background`` (an :class:`icepd.background.BackgroundProcess`) draws the figures
+    while the other files are written.
 
     The summary's ``compile_seconds`` is the wall time numba spent compiling
     kernels, or loading them from its cache, during this call and while
@@ -164,7 +166,7 @@ def run(case: Case, out: str | Path | None = None, *, quiet: bool = True, observ
     if out is not None:
         from .io import write_run
 
-        write_run(Path(out), result, figures=figures)
+        write_run(Path(out), result, figures=figures, background=background)
         if ckpt is not None:
             checkpoint.discard(out)
     return result

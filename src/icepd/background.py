@@ -1,0 +1,199 @@
+"""A second process that prepares and finishes what a run needs while it runs.
+
+``icepd run`` works on one core between its big parallel parts: importing
+numba and the kernels, building the model, drawing the figures.  On a
+machine with two or more cores, :meth:`BackgroundProcess.start` launches a
+second Python process (``python -m icepd.background``) at the very start of
+the command.  It imports matplotlib and the plotting modules while the run
+imports numba and builds its model (about 0.5 s off the critical path), and
+draws the figures while the run writes ``result.h5`` and ``fields.vtu``.
+
+Jobs are plain functions of :data:`JOBS` (for example ``"figures"``:
+:func:`icepd.plot.plot_arrays`), called with pickled arguments and answered
+with their pickled return value, one job at a time, over the process's
+stdin and stdout (frames of an 8-byte length and a pickle).  Nothing
+depends on it: when the process cannot be started, dies, or a job fails,
+:meth:`BackgroundProcess.result` raises :class:`BackgroundError` and the
+caller does the work itself (:func:`icepd.io.write_run` draws the figures in
+its own process then), so the run directory is the same either way.
+
+``ICEPD_BACKGROUND=0`` turns it off.  The process lives in its own session,
+so a Ctrl-C at the terminal reaches the run only (which stops it through
+:meth:`BackgroundProcess.close`); when the run dies, its stdin closes and the
+process exits.
+"""
+
+from __future__ import annotations
+
+import os
+import pickle
+import struct
+import subprocess
+import sys
+from typing import BinaryIO
+
+_HEADER = struct.Struct("!Q")
+ENV_SWITCH = "ICEPD_BACKGROUND"
+
+
+class BackgroundError(RuntimeError):
+    """The background process could not do a job (it died, or the job raised)."""
+
+
+def _write_frame(stream: BinaryIO, obj) -> None:
+    data = pickle.dumps(obj, protocol=pickle.HIGHEST_PROTOCOL)
+    stream.write(_HEADER.pack(len(data)))
+    stream.write(data)
+    stream.flush()
+
+
+def _read_frame(stream: BinaryIO):
+    head = stream.read(_HEADER.size)
+    if len(head) < _HEADER.size:
+        raise EOFError("the other process closed the pipe")
+    (size,) = _HEADER.unpack(head)
+    data = stream.read(size)
+    if len(data) < size:
+        raise EOFError("the other process closed the pipe mid-frame")
+    return pickle.loads(data)
+
+
+def usable_cores() -> int:
+    """Cores this process may run on (its CPU affinity where the OS tells it)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        return os.cpu_count() or 1
+
+
+def enabled() -> bool:
+    """True unless ``ICEPD_BACKGROUND=0`` or fewer than two usable cores."""
+    return os.environ.get(ENV_SWITCH, "1").strip() not in ("0", "false", "no", "off") and usable_cores() >= 2
+
+
+class BackgroundProcess:
+    """The parent's handle: :meth:`submit` a job, later :meth:`result`; :meth:`close` at the end."""
+
+    def __init__(self, proc: subprocess.Popen):
+        self.proc = proc
+        self._pending: str | None = None
+        self.failed: str | None = None  # why it stopped being usable
+
+    @classmethod
+    def start(cls) -> "BackgroundProcess | None":
+        """Launch the process (no waiting for it); None when :func:`enabled` is false or it cannot start."""
+        if not enabled():
+            return None
+        try:
+            proc = subprocess.Popen([sys.executable, "-m", "icepd.background"], stdin=subprocess.PIPE,
+                                    stdout=subprocess.PIPE, start_new_session=True)
+        except OSError:
+            return None
+        return cls(proc)
+
+    @property
+    def usable(self) -> bool:
+        return self.failed is None and self.proc.poll() is None
+
+    def submit(self, job: str, *args) -> bool:
+        """Send ``job(*args)``; False (nothing sent) when the process is not usable or busy."""
+        if not self.usable or self._pending is not None:
+            return False
+        try:
+            _write_frame(self.proc.stdin, (job, args))
+        except (OSError, ValueError, pickle.PicklingError, TypeError, AttributeError) as exc:
+            self.failed = f"could not send {job!r}: {exc}"
+            return False
+        self._pending = job
+        return True
+
+    def result(self):
+        """The return value of the submitted job (waits); :class:`BackgroundError` if it failed."""
+        job, self._pending = self._pending, None
+        if job is None:
+            raise BackgroundError("no job was submitted")
+        try:
+            status, value = _read_frame(self.proc.stdout)
+        except (EOFError, OSError, pickle.UnpicklingError) as exc:
+            self.failed = f"the background process stopped during {job!r} ({exc})"
+            raise BackgroundError(self.failed) from None
+        if status != "ok":
+            raise BackgroundError(f"{job}: {value}")
+        return value
+
+    def close(self, wait: bool = False) -> None:
+        """End the process: closing its stdin makes it exit once its job is done.
+        With ``wait``, wait for that (killing it after 2 s); without, the run need
+        not wait for the other interpreter's shutdown (0.1-0.3 s)."""
+        try:
+            if self.proc.stdin and not self.proc.stdin.closed:
+                self.proc.stdin.close()
+        except OSError:
+            pass
+        if wait:
+            try:
+                self.proc.wait(timeout=2.0)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+        if self.proc.stdout:
+            self.proc.stdout.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close(wait=True)
+        return False
+
+
+def _figures(data, out, lx, ly, title):
+    from .plot import plot_arrays
+
+    return [str(p) for p in plot_arrays(data, out, lx, ly, title=title)]
+
+
+#: what the background process can do: job name -> function of the job's arguments
+JOBS = {"figures": _figures}
+
+
+def _prepare() -> None:
+    """Imports the jobs need, done before the first job arrives (the reason for the process)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot  # noqa: F401
+    import scipy.spatial  # noqa: F401  (grain boundaries of the damage figure)
+
+    from . import plot, plot_contact, plot_strength  # noqa: F401
+
+
+def serve(jobs_in: BinaryIO, replies_out: BinaryIO) -> None:
+    """Answer jobs until ``jobs_in`` closes."""
+    _prepare()
+    while True:
+        try:
+            job, args = _read_frame(jobs_in)
+        except EOFError:
+            return
+        try:
+            reply = ("ok", JOBS[job](*args))
+        except Exception as exc:  # reported to the run, which then does the job itself
+            reply = ("error", f"{type(exc).__name__}: {exc}")
+        _write_frame(replies_out, reply)
+
+
+def main() -> None:
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the run handles Ctrl-C and closes us
+    replies = os.fdopen(os.dup(sys.stdout.fileno()), "wb")
+    os.dup2(sys.stderr.fileno(), sys.stdout.fileno())  # a stray print cannot corrupt the replies
+    try:
+        serve(sys.stdin.buffer, replies)
+    except (BrokenPipeError, KeyboardInterrupt):
+        pass
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,116 @@
+"""The background process of ``icepd run`` (icepd.background): same run directory with it,
+without it, and when it fails; the plotting side never loads numba."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from icepd import background, cli
+from icepd.background import BackgroundError, BackgroundProcess
+
+from test_case_cli import TINY_DYNAMIC
+
+PNGS = ["damage.png", "displacement.png", "fracture_history.png", "history.png"]
+
+
+def _run(tmp_path, name, monkeypatch, env=None):
+    case = tmp_path / "tiny.toml"
+    case.write_text(TINY_DYNAMIC)
+    for key, value in (env or {}).items():
+        monkeypatch.setenv(key, value)
+    out = tmp_path / name
+    assert cli.main(["run", str(case), "--out", str(out), "--quiet"]) == 0
+    return out
+
+
+def test_background_job_round_trip():
+    proc = BackgroundProcess.start()
+    if proc is None:
+        pytest.skip("background process disabled here (one core or ICEPD_BACKGROUND=0)")
+    with proc:
+        assert proc.submit("no such job")
+        with pytest.raises(BackgroundError, match="no such job"):
+            proc.result()
+        assert proc.usable  # a failed job leaves the process serving
+
+
+def test_figures_same_with_and_without_background(tmp_path, monkeypatch):
+    answered = []
+    result = BackgroundProcess.result
+    monkeypatch.setattr(BackgroundProcess, "result", lambda self: answered.append(result(self)) or answered[-1])
+    with_bg = _run(tmp_path, "with", monkeypatch, {"ICEPD_BACKGROUND": "1"})
+    if background.usable_cores() >= 2:  # drawn by the background process
+        assert len(answered) == 1 and sorted(Path(p).name for p in answered[0]) == PNGS
+    without = _run(tmp_path, "without", monkeypatch, {"ICEPD_BACKGROUND": "0"})
+    for out in (with_bg, without):
+        assert sorted(p.name for p in out.glob("*.png")) == PNGS
+        assert all((out / p).stat().st_size > 10_000 for p in PNGS)
+    a, b = (json.loads((d / "summary.json").read_text()) for d in (with_bg, without))
+    assert a["broken_bonds"] == b["broken_bonds"]
+    assert not list(tmp_path.glob(".*partial*"))
+
+
+def test_dead_background_process_falls_back(tmp_path, monkeypatch):
+    """The figures are drawn in the run's own process when the background one is gone."""
+    started = []
+
+    def start_and_kill():
+        proc = BackgroundProcess.__new__(BackgroundProcess)
+        BackgroundProcess.__init__(proc, subprocess.Popen([sys.executable, "-c", "pass"], stdin=subprocess.PIPE,
+                                                          stdout=subprocess.PIPE))
+        proc.proc.wait()
+        started.append(proc)
+        return proc
+
+    monkeypatch.setattr(BackgroundProcess, "start", staticmethod(start_and_kill))
+    out = _run(tmp_path, "fallback", monkeypatch)
+    assert started and not started[0].usable
+    assert sorted(p.name for p in out.glob("*.png")) == PNGS
+
+
+def test_job_dying_midway_falls_back(tmp_path, monkeypatch):
+    """A background process that exits without answering (crash mid-job): figures drawn here."""
+
+    def start_mute():
+        code = "import sys; sys.stdin.buffer.read(8); sys.exit(0)"
+        return BackgroundProcess(subprocess.Popen([sys.executable, "-c", code], stdin=subprocess.PIPE,
+                                                  stdout=subprocess.PIPE))
+
+    monkeypatch.setattr(BackgroundProcess, "start", staticmethod(start_mute))
+    out = _run(tmp_path, "mute", monkeypatch)
+    assert sorted(p.name for p in out.glob("*.png")) == PNGS
+
+
+def test_plotting_modules_do_not_import_numba():
+    code = ("import sys, icepd.plot, icepd.plot_contact, icepd.plot_strength, icepd.background; "
+            "background = sys.modules['icepd.background']; background._prepare(); "
+            "print('numba' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
+
+
+def test_disabled_by_environment(monkeypatch):
+    monkeypatch.setenv(background.ENV_SWITCH, "0")
+    assert BackgroundProcess.start() is None
+    monkeypatch.setenv(background.ENV_SWITCH, "1")
+    monkeypatch.setattr(background, "usable_cores", lambda: 1)
+    assert BackgroundProcess.start() is None
+
+
+def test_frames_round_trip():
+    import io
+
+    buf = io.BytesIO()
+    payload = {"x": np.arange(5.0), "s": "ü\n\"q\""}
+    background._write_frame(buf, payload)
+    buf.seek(0)
+    back = background._read_frame(buf)
+    assert back["s"] == payload["s"] and np.array_equal(back["x"], payload["x"])
+    with pytest.raises(EOFError):
+        background._read_frame(io.BytesIO(b"\x00\x00"))
