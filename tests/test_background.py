@@ -46,7 +46,8 @@ def test_figures_same_with_and_without_background(tmp_path, monkeypatch):
     monkeypatch.setattr(BackgroundProcess, "result", lambda self: answered.append(result(self)) or answered[-1])
     with_bg = _run(tmp_path, "with", monkeypatch, {"ICEPD_BACKGROUND": "1"})
     if background.usable_cores() >= 2:  # drawn by the background process
-        assert len(answered) == 1 and sorted(Path(p).name for p in answered[0]) == PNGS
+        drawn = [a for a in answered if isinstance(a, list)]  # (the other answer: the kernel warm-up's)
+        assert len(drawn) == 1 and sorted(Path(p).name for p in drawn[0]) == PNGS
     without = _run(tmp_path, "without", monkeypatch, {"ICEPD_BACKGROUND": "0"})
     for out in (with_bg, without):
         assert sorted(p.name for p in out.glob("*.png")) == PNGS
@@ -60,7 +61,7 @@ def test_dead_background_process_falls_back(tmp_path, monkeypatch):
     """The figures are drawn in the run's own process when the background one is gone."""
     started = []
 
-    def start_and_kill():
+    def start_and_kill(**flags):
         proc = BackgroundProcess.__new__(BackgroundProcess)
         BackgroundProcess.__init__(proc, subprocess.Popen([sys.executable, "-c", "pass"], stdin=subprocess.PIPE,
                                                           stdout=subprocess.PIPE))
@@ -77,7 +78,7 @@ def test_dead_background_process_falls_back(tmp_path, monkeypatch):
 def test_job_dying_midway_falls_back(tmp_path, monkeypatch):
     """A background process that exits without answering (crash mid-job): figures drawn here."""
 
-    def start_mute():
+    def start_mute(**flags):
         code = "import sys; sys.stdin.buffer.read(8); sys.exit(0)"
         return BackgroundProcess(subprocess.Popen([sys.executable, "-c", code], stdin=subprocess.PIPE,
                                                   stdout=subprocess.PIPE))

@@ -1,12 +1,15 @@
 """A second process that prepares and finishes what a run needs while it runs.
 
-``icepd run`` works on one core between its big parallel parts: importing
-numba and the kernels, building the model, drawing the figures.  On a
-machine with two or more cores, :meth:`BackgroundProcess.start` launches a
-second Python process (``python -m icepd.background``) at the very start of
-the command.  It imports matplotlib and the plotting modules while the run
-imports numba and builds its model (about 0.5 s off the critical path), and
-draws the figures while the run writes ``result.h5`` and ``fields.vtu``.
+``icepd run`` works on one core between its big parallel parts: compiling
+the kernels on a cold cache, importing numba, building the model, drawing
+the figures.  On a machine with two or more cores,
+:meth:`BackgroundProcess.start` launches a second Python process (``python
+-m icepd.background``) once the case is read.  On a cold numba cache it
+compiles the run's node and observer kernels while the run compiles its
+force kernel (job ``"warm_up"``, :mod:`icepd.solvers.warm_up`; 2-3 s off a
+cold start); it imports matplotlib and the plotting modules while the run
+imports numba and builds its model (about 0.5 s), and draws the figures
+while the run writes ``result.h5`` and ``fields.vtu`` (job ``"figures"``).
 
 Jobs are plain functions of :data:`JOBS` (for example ``"figures"``:
 :func:`icepd.plot.plot_arrays`), called with pickled arguments and answered
@@ -80,24 +83,44 @@ class BackgroundProcess:
         self.failed: str | None = None  # why it stopped being usable
 
     @classmethod
-    def start(cls) -> "BackgroundProcess | None":
-        """Launch the process (no waiting for it); None when :func:`enabled` is false or it cannot start."""
+    def start(cls, figures: bool = True, warm_up: bool = False) -> "BackgroundProcess | None":
+        """Launch the process (no waiting for it); None when :func:`enabled` is false or it cannot start.
+
+        ``figures``: it imports the plotting libraries (after the first job with
+        ``warm_up``, which then must be the first job: the compile is what the run waits for).
+        """
         if not enabled():
             return None
+        flags = ([] if figures else ["--no-figures"]) + (["--warm-up-first"] if warm_up else [])
         try:
-            proc = subprocess.Popen([sys.executable, "-m", "icepd.background"], stdin=subprocess.PIPE,
+            proc = subprocess.Popen([sys.executable, "-m", "icepd.background", *flags], stdin=subprocess.PIPE,
                                     stdout=subprocess.PIPE, start_new_session=True)
         except OSError:
             return None
         return cls(proc)
 
     @property
+    def pending(self) -> str | None:
+        """The job submitted and not yet answered, or None."""
+        return self._pending
+
+    def settle(self) -> None:
+        """Read (and drop) the answer of a pending job, so another can be submitted."""
+        if self._pending is not None:
+            try:
+                self.result()
+            except BackgroundError:
+                pass
+
+    @property
     def usable(self) -> bool:
         return self.failed is None and self.proc.poll() is None
 
     def submit(self, job: str, *args) -> bool:
-        """Send ``job(*args)``; False (nothing sent) when the process is not usable or busy."""
-        if not self.usable or self._pending is not None:
+        """Send ``job(*args)`` (after reading the answer of an earlier one); False (nothing sent)
+        when the process is not usable."""
+        self.settle()
+        if not self.usable:
             return False
         try:
             _write_frame(self.proc.stdin, (job, args))
@@ -153,8 +176,14 @@ def _figures(data, out, lx, ly, title):
     return [str(p) for p in plot_arrays(data, out, lx, ly, title=title)]
 
 
+def _warm_up(case):
+    from .solvers.warm_up import needs_warm_up, warm_up
+
+    return warm_up(case) if needs_warm_up(case) else "kernels already cached"
+
+
 #: what the background process can do: job name -> function of the job's arguments
-JOBS = {"figures": _figures}
+JOBS = {"figures": _figures, "warm_up": _warm_up}
 
 
 def _prepare() -> None:
@@ -168,9 +197,13 @@ def _prepare() -> None:
     from . import plot, plot_contact, plot_strength  # noqa: F401
 
 
-def serve(jobs_in: BinaryIO, replies_out: BinaryIO) -> None:
-    """Answer jobs until ``jobs_in`` closes."""
-    _prepare()
+def serve(jobs_in: BinaryIO, replies_out: BinaryIO, figures: bool = True, prepare_after_first: bool = False) -> None:
+    """Answer jobs until ``jobs_in`` closes; the plotting imports (``figures``) come first,
+    or after the first job with ``prepare_after_first``."""
+    prepared = not figures
+    if not prepared and not prepare_after_first:
+        _prepare()
+        prepared = True
     while True:
         try:
             job, args = _read_frame(jobs_in)
@@ -181,6 +214,9 @@ def serve(jobs_in: BinaryIO, replies_out: BinaryIO) -> None:
         except Exception as exc:  # reported to the run, which then does the job itself
             reply = ("error", f"{type(exc).__name__}: {exc}")
         _write_frame(replies_out, reply)
+        if not prepared:
+            _prepare()
+            prepared = True
 
 
 def main() -> None:
@@ -190,7 +226,8 @@ def main() -> None:
     replies = os.fdopen(os.dup(sys.stdout.fileno()), "wb")
     os.dup2(sys.stderr.fileno(), sys.stdout.fileno())  # a stray print cannot corrupt the replies
     try:
-        serve(sys.stdin.buffer, replies)
+        serve(sys.stdin.buffer, replies, figures="--no-figures" not in sys.argv,
+              prepare_after_first="--warm-up-first" in sys.argv)
     except (BrokenPipeError, KeyboardInterrupt):
         pass
 

@@ -92,10 +92,20 @@ def _load(args):
     return load_case(args.case, args.overrides)
 
 
-def _announce_compile(quiet: bool) -> None:
-    from .kernels.cache import kernels_cached
+def _announce_compile(quiet: bool, case) -> None:
+    """Say on stderr that the kernels of ``case`` compile (a cold cache), unless ``quiet``."""
+    if quiet:
+        return
+    if case.solver.kind == "dynamic" and not case.indenter:
+        from .kernels.cache import has_current_entry
+        from .solvers.warm_up import run_kernels
 
-    if not quiet and not kernels_cached():
+        cold = not all(has_current_entry(k) for k in run_kernels(case))
+    else:
+        from .kernels.cache import kernels_cached
+
+        cold = not kernels_cached()
+    if cold:
         print("compiling numba kernels (first run only; cached afterwards) ...", file=sys.stderr, flush=True)
 
 
@@ -116,10 +126,15 @@ def cmd_run(args) -> int:
         out = Path(args.out) if args.out else default_out(case.name)
         _refuse_stopped_run(out, getattr(args, "overwrite", False))
         check_out_dir(out, args.overwrite)
-    if case.output.figures and not args.no_figures:
-        # a second process imports the plotting libraries now, while this one imports
-        # numba and builds the model, and draws the figures at the end (background.py)
-        args.background = BackgroundProcess.start()
+    figures = case.output.figures and not args.no_figures
+    warm_up = case.solver.kind == "dynamic" and not case.indenter
+    if figures or warm_up:
+        # a second process (background.py): on a cold cache it compiles the node kernels while
+        # this one compiles the force kernel (solvers/warm_up.py); it imports the plotting
+        # libraries while this one imports numba and builds the model, and draws the figures
+        args.background = BackgroundProcess.start(figures=figures, warm_up=warm_up)
+        if args.background is not None and warm_up:
+            args.background.submit("warm_up", case)
     from .model import build_model
     from .runner import run
     from .solvers.explicit import check_time_step
@@ -127,7 +142,7 @@ def cmd_run(args) -> int:
     model = build_model(case)
     if case.solver.kind == "dynamic":
         check_time_step(model, case.solver.dt)
-    _announce_compile(args.quiet)
+    _announce_compile(args.quiet, case)
     if args.resume and not args.quiet:
         step = checkpoint.read_meta(checkpoint.checkpoint_path(out))["step"]
         print(f"resuming {out} after step {step} of {case.solver.steps}", file=sys.stderr, flush=True)
@@ -320,7 +335,7 @@ def cmd_validate(args) -> int:
     case = _load(args)
     out = Path(args.out) if args.out else default_out(case.name, "-validation")
     check_out_dir(out, args.overwrite)
-    _announce_compile(args.quiet)
+    _announce_compile(args.quiet, case)
     report = validate(case, out, quiet=args.quiet)
     for comp in ("u_x", "u_y"):
         r = report[comp]

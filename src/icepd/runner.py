@@ -18,6 +18,7 @@ from .model import Model, build_model
 from .result import Result, node_arrays
 from .solvers import solve_dynamic, solve_static
 from .solvers.explicit import check_time_step
+from .solvers.warm_up import finish_warm_up
 
 
 def info(case: Case, model: Model | None = None) -> dict:
@@ -84,6 +85,15 @@ def energy_balance_error(history: dict) -> float:
     return float(np.max(np.abs(balance)) / scale)
 
 
+def dynamic_solver_options(case: Case, model: Model) -> dict:
+    """The keyword arguments of :func:`~icepd.solvers.solve_dynamic` for a run of ``case``
+    (its observers: a :class:`~icepd.metrics.FractureObserver`)."""
+    s = case.solver
+    return dict(dt=s.dt, steps=s.steps, linear=s.kinematics == "linear", breaking=case.breaking,
+                history_every=s.history_every, snapshot_every=s.snapshot_every,
+                observers=[FractureObserver(model)], precision=s.precision)
+
+
 def run(case: Case, out: str | Path | None = None, *, quiet: bool = True, observers: Sequence = (),
         model: Model | None = None, figures: bool = True, resume: bool = False, background=None) -> Result:
     """Run ``case``; write a run directory to ``out`` when given.  Returns a :class:`Result`.
@@ -94,7 +104,9 @@ def run(case: Case, out: str | Path | None = None, *, quiet: bool = True, observ
     :class:`icepd.checkpoint.Interrupted`.  ``resume=True`` continues from the
     checkpoint of ``out`` (same case); the checkpoint is removed once ``out`` is written.
     ``background`` (an :class:`icepd.background.BackgroundProcess`) draws the figures
-    while the other files are written.
+    while the other files are written, and, given the ``"warm_up"`` job, compiles the
+    node kernels on a cold cache while this process compiles the force kernel
+    (:mod:`icepd.solvers.warm_up`; the wait for it counts as ``compile_seconds``).
 
     The summary's ``compile_seconds`` is the wall time numba spent compiling
     kernels, or loading them from its cache, during this call and while
@@ -108,6 +120,8 @@ def run(case: Case, out: str | Path | None = None, *, quiet: bool = True, observ
                     if model is not None else (0.0, 0.0))
     model = model or build_model(case)
     s = case.solver
+    # a cold cache: the force kernel compiles here while the background process compiles the rest
+    waited_for_compile = finish_warm_up(case, model, background)
     linear = s.kinematics == "linear"
     summary: dict = {"name": case.name, "kind": s.kind, "nodes": model.nodes, "bonds": model.bonds.count,
                      "kinematics": s.kinematics}
@@ -117,11 +131,10 @@ def run(case: Case, out: str | Path | None = None, *, quiet: bool = True, observ
     if s.kind == "dynamic":
         check_time_step(model, s.dt)
         ckpt = checkpoint.for_run(out, case, resume=resume) if out is not None else None
+        options = dynamic_solver_options(case, model)
+        options["observers"] += list(observers)
         with ckpt.signals() if ckpt is not None else contextlib.nullcontext():
-            res = solve_dynamic(model, dt=s.dt, steps=s.steps, linear=linear, breaking=case.breaking,
-                                history_every=s.history_every, snapshot_every=s.snapshot_every,
-                                observers=[FractureObserver(model), *observers], quiet=quiet,
-                                precision=s.precision, checkpoint=ckpt)
+            res = solve_dynamic(model, **options, quiet=quiet, checkpoint=ckpt)
         if ckpt is not None and ckpt.state is not None:
             summary["resumed_from_step"] = ckpt.state.step
         v, history, snapshots = res.v, res.history, res.snapshots
@@ -150,7 +163,7 @@ def run(case: Case, out: str | Path | None = None, *, quiet: bool = True, observ
     work = max(res.wall_seconds - in_solver, 1e-12)
     summary["solver_seconds"] = work
     summary["bond_updates_per_second"] = res.bond_updates_per_second * res.wall_seconds / work
-    summary["compile_seconds"] = built_before[1] + jit_seconds(t0, solve_end)
+    summary["compile_seconds"] = built_before[1] + jit_seconds(t0, solve_end) + waited_for_compile
     lat = model.lattice
     iy, ix = np.nonzero(lat.exists)
     grain = node_arrays(model, model.grain) if model.polycrystal is not None else None

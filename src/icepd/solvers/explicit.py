@@ -79,7 +79,8 @@ def check_time_step(model: Model, dt: float) -> float:
 
 def solve_dynamic(model: Model, *, dt: float, steps: int, linear: bool = False, breaking: bool = True,
                   history_every: int = 10, snapshot_every: int = 0, observers: Sequence[Observer] = (),
-                  quiet: bool = False, precision: str = "float64", checkpoint=None) -> DynamicResult:
+                  quiet: bool = False, precision: str = "float64", checkpoint=None,
+                  force_field: type[ForceField] = ForceField) -> DynamicResult:
     """Integrate ``steps`` steps of size ``dt`` (s) from rest (u = 0).
 
     Driven components move at their prescribed velocity from t = 0, or
@@ -106,6 +107,10 @@ def solve_dynamic(model: Model, *, dt: float, steps: int, linear: bool = False, 
     the same bit for bit as without the interruption.  Observers (and any
     other participant) with ``checkpoint_state()`` / ``restore_state(d)`` have
     their state saved and restored with it.
+
+    ``force_field`` is the class of the internal force field (a
+    :class:`ForceField` or a subclass; :mod:`icepd.solvers.warm_up` passes one
+    without bond forces to compile the other kernels of a run).
     """
     check_time_step(model, dt)
     loads = model.loads
@@ -121,7 +126,7 @@ def solve_dynamic(model: Model, *, dt: float, steps: int, linear: bool = False, 
     body = np.ascontiguousarray(np.where(free, loads.body_force, 0.0))
     has_body = bool(np.any(body))
     free_u8 = np.ascontiguousarray(free, dtype=np.uint8)
-    field_ = ForceField(model, linear=linear, breaking=breaking, precision=precision)
+    field_ = force_field(model, linear=linear, breaking=breaking, precision=precision)
     single, u_single = field_.single, field_.u_single  # float32: the drift also updates the kernel's copy of u
     driven_idx = np.flatnonzero(driven).astype(np.int64)
     ramped = bool(np.any(loads.ramp.ravel()[driven_idx] > 0))
