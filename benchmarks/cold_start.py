@@ -15,8 +15,16 @@ busy machine disturbs much less than wall time; and from the run's
 ``summary.json`` the seconds numba spent compiling or loading kernels
 (``compile_seconds``) and the solver's own seconds.  ``compile_cpu_seconds``
 (cold CPU minus the best warm CPU) is the compile's cost on its own,
-measured in CPU time.  What is not cleared: Python's bytecode caches and
-matplotlib's font cache, which a fresh install builds once more.
+measured in CPU time.
+
+A fresh install has no bytecode of icepd's own modules either (an editable
+install compiles none): the cold run deletes ``src/icepd``'s ``.pyc`` files
+first, and every run uses Python's default of writing bytecode, so a warm
+run finds it as on a user's machine (``PYTHONDONTWRITEBYTECODE``, set on some
+build machines, is removed from the runs' environment; with it, each run
+compiles icepd's modules anew, 0.2-0.3 s).  Not cleared: the installed
+libraries' bytecode and matplotlib's font cache, which an install builds once.
+The machine's load average before each round is recorded.
 """
 
 from __future__ import annotations
@@ -40,12 +48,21 @@ def _children_cpu() -> float:
     return r.ru_utime + r.ru_stime
 
 
+def clear_bytecode() -> int:
+    """Delete the ``.pyc`` files of icepd's own modules (as after a fresh install); returns how many."""
+    files = list((ROOT / "src" / "icepd").rglob("*.pyc"))
+    for f in files:
+        f.unlink(missing_ok=True)
+    return len(files)
+
+
 def run_once(cache_dir: Path, out_dir: Path, figures: bool, extra: tuple = ()) -> dict:
     """One ``icepd run`` of the case in a subprocess with ``NUMBA_CACHE_DIR=cache_dir``."""
     cmd = [sys.executable, "-m", "icepd.cli", "run", CASE, "--quiet", "--out", str(out_dir), *extra]
     if not figures:
         cmd.append("--no-figures")
     env = dict(os.environ, NUMBA_CACHE_DIR=str(cache_dir))
+    env.pop("PYTHONDONTWRITEBYTECODE", None)
     cpu0 = _children_cpu()
     t0 = time.perf_counter()
     proc = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True)
@@ -69,9 +86,12 @@ def measure(warm_repeats: int = 2, rounds: int = 1, say=print) -> dict:
                 tag = "figures" if figures else "no_figures"
                 cache = tmp / f"cache-{tag}-{r}"
                 cache.mkdir()
+                clear_bytecode()
+                load = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
                 runs = []
                 for i in range(1 + warm_repeats):
                     rec = run_once(cache, tmp / f"run-{tag}-{r}-{i}", figures)
+                    rec["load_average"] = load
                     runs.append(rec)
                     say(f"  {tag} {'cold' if i == 0 else 'warm'}: {rec['wall_seconds']:.1f} s wall, "
                         f"{rec['cpu_seconds']:.1f} s CPU, compile {rec['compile_seconds']} s")

@@ -83,3 +83,20 @@ def test_fig16_table_speed_columns_are_this_metric(n, gbc):
         assert (s[key] is None and row[key] == "") or s[key] == float(row[key]), key
     if n == 75:
         assert s["mean_crack_speed"] is None and len(s["coalescence"]) == 2
+
+
+def test_rayleigh_speed_classical_root_and_equation():
+    """nu = 1/3 in plane stress is the Poisson solid (cs^2/cp^2 = 1/3): c_R/c_s = sqrt(2 - 2/sqrt(3));
+    at other nu the speed satisfies the unsquared Rayleigh equation."""
+    import math
+
+    E, rho = 9.584e9, 917.0
+    for nu in (0.0, 0.2, 1.0 / 3.0, 0.45):
+        cs = math.sqrt(E / (2 * rho * (1 + nu)))
+        cp = math.sqrt(E / (rho * (1 - nu * nu)))
+        x = rayleigh_speed(E, rho, nu) / cs
+        r = (cs / cp) ** 2
+        assert abs((2 - x * x) ** 2 - 4 * math.sqrt(1 - x * x * r) * math.sqrt(1 - x * x)) < 1e-12
+        assert 0.87 < x < 0.96
+    cs = math.sqrt(E / (2 * rho * (1 + 1 / 3)))
+    assert abs(rayleigh_speed(E, rho) / cs - math.sqrt(2 - 2 / math.sqrt(3))) < 1e-12

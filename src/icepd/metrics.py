@@ -67,19 +67,21 @@ def grain_boundary_share(model: Model) -> float:
 def rayleigh_speed(E: float, density: float, nu: float = 1.0 / 3.0) -> float:
     """Rayleigh wave speed (m/s) of an isotropic plane-stress plate.
 
-    Solves (2 - x^2)^2 = 4 sqrt(1 - x^2 cs^2/cp^2) sqrt(1 - x^2), x = c/cs, with
-    cp = sqrt(E / (rho (1 - nu^2))) and cs = sqrt(E / (2 rho (1 + nu))).
+    The root x = c/cs in (0, 1) of (2 - x^2)^2 = 4 sqrt(1 - x^2 r) sqrt(1 - x^2), with
+    r = cs^2/cp^2, cp = sqrt(E / (rho (1 - nu^2))) and cs = sqrt(E / (2 rho (1 + nu))).
+    Squared, it is the cubic in xi = x^2: xi^3 - 8 xi^2 + (24 - 16 r) xi - 16 (1 - r) = 0,
+    whose one root in (0, 1) is the Rayleigh wave (for nu = 1/3, r = 1/3:
+    xi = 2 - 2/sqrt(3), c/cs = 0.9194).  (numpy's polynomial roots, not scipy.optimize:
+    importing that cost every dynamic run 0.1 s.)
     """
     cp = math.sqrt(E / (density * (1.0 - nu * nu)))
     cs = math.sqrt(E / (2.0 * density * (1.0 + nu)))
     r = (cs / cp) ** 2
-
-    def f(x):
-        return (2.0 - x * x) ** 2 - 4.0 * math.sqrt(1.0 - x * x * r) * math.sqrt(1.0 - x * x)
-
-    from scipy import optimize  # scipy is imported only where used: it costs a static run 0.3 s
-
-    return cs * optimize.brentq(f, 0.5, 0.9999)
+    roots = np.roots([1.0, -8.0, 24.0 - 16.0 * r, -16.0 * (1.0 - r)])
+    xi = [z.real for z in roots if abs(z.imag) < 1e-12 and 0.0 < z.real < 1.0]
+    if len(xi) != 1:
+        raise ValueError(f"rayleigh_speed: no single Rayleigh root for nu = {nu!r} (roots {roots})")
+    return cs * math.sqrt(xi[0])
 
 
 def notch_tips(model: Model) -> list[tuple[float, float]]:
