@@ -56,13 +56,14 @@ def clear_bytecode() -> int:
     return len(files)
 
 
-def run_once(cache_dir: Path, out_dir: Path, figures: bool, extra: tuple = ()) -> dict:
+def run_once(cache_dir: Path, out_dir: Path, figures: bool, extra: tuple = (), env_extra: dict | None = None) -> dict:
     """One ``icepd run`` of the case in a subprocess with ``NUMBA_CACHE_DIR=cache_dir``."""
     cmd = [sys.executable, "-m", "icepd.cli", "run", CASE, "--quiet", "--out", str(out_dir), *extra]
     if not figures:
         cmd.append("--no-figures")
     env = dict(os.environ, NUMBA_CACHE_DIR=str(cache_dir))
     env.pop("PYTHONDONTWRITEBYTECODE", None)
+    env.update(env_extra or {})
     cpu0 = _children_cpu()
     t0 = time.perf_counter()
     proc = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True)
@@ -76,8 +77,9 @@ def run_once(cache_dir: Path, out_dir: Path, figures: bool, extra: tuple = ()) -
             "bond_updates_per_second": summary.get("bond_updates_per_second")}
 
 
-def measure(warm_repeats: int = 2, rounds: int = 1, say=print) -> dict:
-    """Cold then warm runs, without and with figures; ``rounds`` repetitions keep the best of each."""
+def measure(warm_repeats: int = 2, rounds: int = 1, say=print, env_extra: dict | None = None) -> dict:
+    """Cold then warm runs, without and with figures; ``rounds`` repetitions keep the best of each.
+    ``env_extra``: more environment of the runs (``NUMBA_CPU_NAME=haswell``: the AVX2 code path)."""
     records: dict[str, list[dict]] = {}
     with tempfile.TemporaryDirectory(prefix="icepd-cold-") as tmp:
         tmp = Path(tmp)
@@ -90,7 +92,7 @@ def measure(warm_repeats: int = 2, rounds: int = 1, say=print) -> dict:
                 load = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
                 runs = []
                 for i in range(1 + warm_repeats):
-                    rec = run_once(cache, tmp / f"run-{tag}-{r}-{i}", figures)
+                    rec = run_once(cache, tmp / f"run-{tag}-{r}-{i}", figures, env_extra=env_extra)
                     rec["load_average"] = load
                     runs.append(rec)
                     say(f"  {tag} {'cold' if i == 0 else 'warm'}: {rec['wall_seconds']:.1f} s wall, "
@@ -99,6 +101,7 @@ def measure(warm_repeats: int = 2, rounds: int = 1, say=print) -> dict:
                 records.setdefault(f"{tag}_cold", []).append(runs[0])
                 records.setdefault(f"{tag}_warm", []).extend(runs[1:])
     out = {"case": CASE, "command": f"icepd run {CASE}", "rounds": rounds, "warm_repeats": warm_repeats,
+           "environment": dict(env_extra or {}),
            "cpu_count": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()}
     for key, recs in records.items():
         out[key] = min(recs, key=lambda x: x["wall_seconds"])

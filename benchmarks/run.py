@@ -279,15 +279,17 @@ def memory_scaling(say) -> int:
     return 0
 
 
-def cold_start(say, rounds: int) -> int:
+def cold_start(say, rounds: int, cpu_name: str | None = None) -> int:
     """Cold and warm ``icepd run cases/fracture.toml`` (:mod:`benchmarks.cold_start`), each cold run
-    with a fresh numba cache directory of its own."""
+    with a fresh numba cache directory of its own; ``cpu_name``: numba compiles for that CPU
+    (``haswell``: AVX2 only), written to ``cold_start_CPU.json``."""
     sys.path.insert(0, str(ROOT / "benchmarks"))
     import cold_start as cs
 
-    res = cs.measure(rounds=rounds, say=say)
-    res["command"] = "python benchmarks/run.py --cold-start" + (f" --passes {rounds}" if rounds > 1 else "")
-    out = ROOT / "benchmarks" / "cold_start.json"
+    res = cs.measure(rounds=rounds, say=say, env_extra={"NUMBA_CPU_NAME": cpu_name} if cpu_name else None)
+    res["command"] = ("python benchmarks/run.py --cold-start" + (f" --passes {rounds}" if rounds > 1 else "")
+                      + (f" --cpu-name {cpu_name}" if cpu_name else ""))
+    out = ROOT / "benchmarks" / (f"cold_start_{cpu_name}.json" if cpu_name else "cold_start.json")
     out.write_text(json.dumps(res, indent=2) + "\n")
     print(cs.table(res))
     print(f"written {out}")
@@ -305,12 +307,13 @@ def main(argv=None) -> int:
                     "100 ... 2000 (benchmarks/memory.py; writes benchmarks/memory.json)")
     ap.add_argument("--cold-start", action="store_true", help="only icepd run cases/fracture.toml from an empty "
                     "numba cache, then warm (benchmarks/cold_start.py; writes benchmarks/cold_start.json)")
+    ap.add_argument("--cpu-name", help="--cold-start: numba compiles for this CPU (NUMBA_CPU_NAME; haswell = AVX2)")
     args = ap.parse_args(argv)
     say = lambda msg: print(msg, file=sys.stderr, flush=True)  # noqa: E731
     if args.memory:
         return memory_scaling(say)
     if args.cold_start:
-        return cold_start(say, max(1, args.passes))
+        return cold_start(say, max(1, args.passes), args.cpu_name)
 
     passes = []
     for k in range(max(1, args.passes)):

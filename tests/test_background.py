@@ -115,3 +115,29 @@ def test_frames_round_trip():
     assert back["s"] == payload["s"] and np.array_equal(back["x"], payload["x"])
     with pytest.raises(EOFError):
         background._read_frame(io.BytesIO(b"\x00\x00"))
+
+
+def test_jobs_answered_in_order_and_start_background(tmp_path):
+    proc = BackgroundProcess.start(figures=False)
+    if proc is None:
+        pytest.skip("background process disabled here")
+    with proc:
+        assert proc.submit("no such job") and proc.submit("figures", {}, str(tmp_path), 1.0, 1.0, "")
+        assert proc.pending == "no such job"
+        with pytest.raises(BackgroundError, match="no such job"):
+            proc.result()
+        assert proc.pending == "figures"
+        with pytest.raises(BackgroundError, match="figures"):  # empty data: the job fails, reported
+            proc.result()
+        assert proc.pending is None and proc.usable
+    import icepd
+
+    root = Path(__file__).resolve().parents[1]
+    assert background.start_background(icepd.load_case(root / "cases" / "uniaxial.toml"), figures=False) is None
+    dynamic = background.start_background(icepd.load_case(root / "cases" / "fracture.toml", ["grid.nx=20",
+                                                                                             "grid.ny=20"]),
+                                          figures=False)
+    with dynamic:
+        assert dynamic.pending == "warm_up"
+        dynamic.settle()
+        assert dynamic.pending is None

@@ -33,6 +33,7 @@ import pickle
 import struct
 import subprocess
 import sys
+from collections import deque
 from typing import BinaryIO
 
 _HEADER = struct.Struct("!Q")
@@ -79,19 +80,19 @@ class BackgroundProcess:
 
     def __init__(self, proc: subprocess.Popen):
         self.proc = proc
-        self._pending: str | None = None
+        self._pending: deque[str] = deque()  # submitted jobs not yet answered, oldest first
         self.failed: str | None = None  # why it stopped being usable
 
     @classmethod
-    def start(cls, figures: bool = True, warm_up: bool = False) -> "BackgroundProcess | None":
+    def start(cls, figures: bool = True, prepare_after: str | None = None) -> "BackgroundProcess | None":
         """Launch the process (no waiting for it); None when :func:`enabled` is false or it cannot start.
 
-        ``figures``: it imports the plotting libraries (after the first job with
-        ``warm_up``, which then must be the first job: the compile is what the run waits for).
+        ``figures``: it imports the plotting libraries, at once or, with ``prepare_after``,
+        once it has answered that job (the jobs sent first are what the run waits for).
         """
         if not enabled():
             return None
-        flags = ([] if figures else ["--no-figures"]) + (["--warm-up-first"] if warm_up else [])
+        flags = ([] if figures else ["--no-figures"]) + (["--prepare-after", prepare_after] if prepare_after else [])
         try:
             proc = subprocess.Popen([sys.executable, "-m", "icepd.background", *flags], stdin=subprocess.PIPE,
                                     stdout=subprocess.PIPE, start_new_session=True)
@@ -101,12 +102,12 @@ class BackgroundProcess:
 
     @property
     def pending(self) -> str | None:
-        """The job submitted and not yet answered, or None."""
-        return self._pending
+        """The oldest job submitted and not yet answered (the one :meth:`result` answers), or None."""
+        return self._pending[0] if self._pending else None
 
     def settle(self) -> None:
-        """Read (and drop) the answer of a pending job, so another can be submitted."""
-        if self._pending is not None:
+        """Read (and drop) the answers of all pending jobs."""
+        while self._pending:
             try:
                 self.result()
             except BackgroundError:
@@ -117,9 +118,8 @@ class BackgroundProcess:
         return self.failed is None and self.proc.poll() is None
 
     def submit(self, job: str, *args) -> bool:
-        """Send ``job(*args)`` (after reading the answer of an earlier one); False (nothing sent)
-        when the process is not usable."""
-        self.settle()
+        """Queue ``job(*args)``; False (nothing sent) when the process is not usable.
+        Jobs run in the order sent; :meth:`result` answers them in that order."""
         if not self.usable:
             return False
         try:
@@ -127,14 +127,14 @@ class BackgroundProcess:
         except (OSError, ValueError, pickle.PicklingError, TypeError, AttributeError) as exc:
             self.failed = f"could not send {job!r}: {exc}"
             return False
-        self._pending = job
+        self._pending.append(job)
         return True
 
     def result(self):
-        """The return value of the submitted job (waits); :class:`BackgroundError` if it failed."""
-        job, self._pending = self._pending, None
-        if job is None:
+        """The return value of the oldest pending job (waits); :class:`BackgroundError` if it failed."""
+        if not self._pending:
             raise BackgroundError("no job was submitted")
+        job = self._pending.popleft()
         try:
             status, value = _read_frame(self.proc.stdout)
         except (EOFError, OSError, pickle.UnpicklingError) as exc:
@@ -170,6 +170,31 @@ class BackgroundProcess:
         return False
 
 
+#: a model estimated above this is not built a second time in the background (warm-up)
+BUILD_TWICE_MAX_BYTES = 1 << 30
+
+
+def start_background(case, figures: bool) -> BackgroundProcess | None:
+    """The background process of an ``icepd run`` of ``case``, with the kernel warm-up of a
+    dynamic case queued (its node and observer kernels, compiled when the cache is cold); it
+    then prepares the plotting imports when ``figures``.  None when there is nothing for it
+    to do or it is not :func:`enabled`.
+
+    (Tried and left out: computing the grains there while the run imports numba.  The run
+    waited 0.35 s for them and was not faster: 4.07, 4.85, 4.27, 4.89 s against 3.77, 4.70,
+    4.33, 4.00 s without, alternating.)"""
+    from .memory import case_memory_bytes
+
+    warm_up = (case.solver.kind == "dynamic" and not case.indenter
+               and case_memory_bytes(case) <= BUILD_TWICE_MAX_BYTES)
+    if not (figures or warm_up):
+        return None
+    proc = BackgroundProcess.start(figures=figures, prepare_after="warm_up" if warm_up else None)
+    if proc is not None and warm_up:
+        proc.submit("warm_up", case)
+    return proc
+
+
 def _figures(data, out, lx, ly, title):
     from .plot import plot_arrays
 
@@ -197,11 +222,11 @@ def _prepare() -> None:
     from . import plot, plot_contact, plot_strength  # noqa: F401
 
 
-def serve(jobs_in: BinaryIO, replies_out: BinaryIO, figures: bool = True, prepare_after_first: bool = False) -> None:
+def serve(jobs_in: BinaryIO, replies_out: BinaryIO, figures: bool = True, prepare_after: str | None = None) -> None:
     """Answer jobs until ``jobs_in`` closes; the plotting imports (``figures``) come first,
-    or after the first job with ``prepare_after_first``."""
+    or once the job ``prepare_after`` is answered."""
     prepared = not figures
-    if not prepared and not prepare_after_first:
+    if not prepared and not prepare_after:
         _prepare()
         prepared = True
     while True:
@@ -214,7 +239,7 @@ def serve(jobs_in: BinaryIO, replies_out: BinaryIO, figures: bool = True, prepar
         except Exception as exc:  # reported to the run, which then does the job itself
             reply = ("error", f"{type(exc).__name__}: {exc}")
         _write_frame(replies_out, reply)
-        if not prepared:
+        if not prepared and job == prepare_after:
             _prepare()
             prepared = True
 
@@ -226,8 +251,9 @@ def main() -> None:
     replies = os.fdopen(os.dup(sys.stdout.fileno()), "wb")
     os.dup2(sys.stderr.fileno(), sys.stdout.fileno())  # a stray print cannot corrupt the replies
     try:
-        serve(sys.stdin.buffer, replies, figures="--no-figures" not in sys.argv,
-              prepare_after_first="--warm-up-first" in sys.argv)
+        argv = sys.argv[1:]
+        after = argv[argv.index("--prepare-after") + 1] if "--prepare-after" in argv[:-1] else None
+        serve(sys.stdin.buffer, replies, figures="--no-figures" not in argv, prepare_after=after)
     except (BrokenPipeError, KeyboardInterrupt):
         pass
 

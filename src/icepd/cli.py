@@ -111,7 +111,7 @@ def _announce_compile(quiet: bool, case) -> None:
 
 def cmd_run(args) -> int:
     from . import checkpoint
-    from .background import BackgroundProcess
+    from .background import start_background
     from .case import CaseError
 
     if args.resume:
@@ -126,15 +126,7 @@ def cmd_run(args) -> int:
         out = Path(args.out) if args.out else default_out(case.name)
         _refuse_stopped_run(out, getattr(args, "overwrite", False))
         check_out_dir(out, args.overwrite)
-    figures = case.output.figures and not args.no_figures
-    warm_up = case.solver.kind == "dynamic" and not case.indenter
-    if figures or warm_up:
-        # a second process (background.py): on a cold cache it compiles the node kernels while
-        # this one compiles the force kernel (solvers/warm_up.py); it imports the plotting
-        # libraries while this one imports numba and builds the model, and draws the figures
-        args.background = BackgroundProcess.start(figures=figures, warm_up=warm_up)
-        if args.background is not None and warm_up:
-            args.background.submit("warm_up", case)
+    args.background = start_background(case, figures=case.output.figures and not args.no_figures)
     from .model import build_model
     from .runner import run
     from .solvers.explicit import check_time_step

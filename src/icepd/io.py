@@ -130,6 +130,7 @@ def write_run(out: Path, result: Result, figures: bool = True, background=None) 
             from .plot import figure_data
 
             data, lx, ly, title = figure_data(result)
+            background.settle()  # earlier jobs' answers first
             drawing = background.submit("figures", data, str(tmp), lx, ly, title)
         (tmp / "case.toml").write_text(result.case.to_toml())
         write_h5(tmp / "result.h5", result)

@@ -32,8 +32,6 @@ from ..case import Case
 from ..model import Model
 from .forces import ForceField
 
-#: cases whose model needs more memory than this are not built a second time for the warm-up
-WARM_UP_MAX_BYTES = 1 << 30
 
 
 class ZeroForceField(ForceField):
@@ -58,13 +56,14 @@ def run_kernels(case: Case) -> tuple:
 
 def needs_warm_up(case: Case) -> bool:
     """True for a dynamic case (no indenters) some of whose kernels are not in numba's cache yet,
-    with a model of at most :data:`WARM_UP_MAX_BYTES`."""
+    with a model of at most :data:`icepd.background.BUILD_TWICE_MAX_BYTES`."""
+    from ..background import BUILD_TWICE_MAX_BYTES
     from ..kernels.cache import has_current_entry
     from ..memory import case_memory_bytes
 
     if case.solver.kind != "dynamic" or case.indenter:
         return False
-    if case_memory_bytes(case) > WARM_UP_MAX_BYTES:
+    if case_memory_bytes(case) > BUILD_TWICE_MAX_BYTES:
         return False
     return not all(has_current_entry(k) for k in run_kernels(case))
 
