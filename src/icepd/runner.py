@@ -162,6 +162,8 @@ def run(case: Case, out: str | Path | None = None, *, quiet: bool = True, observ
     in_solver = jit_seconds(solve_end - res.wall_seconds, solve_end)
     work = max(res.wall_seconds - in_solver, 1e-12)
     summary["solver_seconds"] = work
+    if getattr(res, "thread_steps", None):  # steps (iterations) run on each thread count
+        summary["thread_steps"] = {str(n): c for n, c in sorted(res.thread_steps.items())}
     summary["bond_updates_per_second"] = res.bond_updates_per_second * res.wall_seconds / work
     summary["compile_seconds"] = built_before[1] + jit_seconds(t0, solve_end) + waited_for_compile
     lat = model.lattice

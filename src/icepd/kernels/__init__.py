@@ -13,8 +13,14 @@ in the solver on two threads, slower than on one (3.3-3.5 s).  GNU OpenMP's
 30,000 rounds (about a millisecond) before it sleeps: the same case then
 takes 2.4-2.6 s, with the same CPU time in all (user + sys 6.7 s against
 7.5 s), and a thread still sleeps once the solver stops for a history step
-or ends.  Both must be set before numba starts its threads, i.e. before the
-first parallel kernel runs in this process.
+or ends.  Spinning costs dearly when the cores are shared: two such runs
+started at once on two cores took 12.2 and 14.2 s in all (each solver 10-12
+s) against 5.6-5.9 s without spinning; the solvers therefore time their
+steps and drop to one thread when that is faster
+(:class:`~icepd.kernels.dispatch.ThreadTuner`): the two runs at once then
+took 5.8 s, each on one thread after its probes.  Both variables must be
+set before numba starts its threads, i.e. before the first parallel kernel
+runs in this process.
 """
 
 import os

@@ -9,9 +9,11 @@ threads, so this changes only the speed.
 
 from __future__ import annotations
 
+import time
 from contextlib import contextmanager
 
 import numba
+import numpy as np
 
 from . import adr_fused, bond_force, bond_state, integrate
 
@@ -22,6 +24,66 @@ PARALLEL_MIN_BONDS = 120_000
 def threads_for(directed_bonds: int) -> int:
     """Threads for a problem of ``directed_bonds``: 1 below :data:`PARALLEL_MIN_BONDS`, else numba's setting."""
     return 1 if directed_bonds < PARALLEL_MIN_BONDS else numba.get_num_threads()
+
+
+class ThreadTuner:
+    """Chooses, while a solver runs, the faster of ``threads`` and one thread.
+
+    Two threads are not always faster than one: on a machine shared with
+    other jobs (two runs at once on two cores, say) the second thread waits
+    for a core, and OpenMP's spinning (``GOMP_SPINCOUNT``, kernels/__init__)
+    makes that worse.  The kernels give the same result bit for bit on any
+    number of threads, so the choice may change at any iteration: the loop
+    calls :meth:`begin` before an iteration (it sets numba's thread count and
+    returns it) and :meth:`end` after it, ``timed=False`` for iterations that
+    do other work (history steps).  The tuner times ``window`` iterations on
+    each candidate, alternating, twice; keeps the one with the shorter median;
+    and probes again every ``recheck`` iterations, since the machine's load
+    changes.  ``counts`` holds the iterations run on each thread count.
+    """
+
+    def __init__(self, threads: int, window: int = 12, recheck: int = 400):
+        self.candidates = (int(threads), 1) if threads > 1 else (1,)
+        self.window, self.recheck = int(window), int(recheck)
+        self.threads = self.candidates[0]
+        self.counts: dict[int, int] = {}
+        self._plan: list[int] = []      # thread count of each coming timed iteration
+        self._samples: dict[int, list[float]] = {}
+        self._until_probe = 0
+        self._t0 = 0.0
+        self._running = self.threads
+
+    def _schedule_probe(self) -> None:
+        other = [c for c in self.candidates if c != self.threads]
+        order = [self.threads, *other] * 2
+        self._plan = [c for c in order for _ in range(self.window)]
+        self._samples = {c: [] for c in self.candidates}
+
+    def begin(self) -> int:
+        """Set the thread count of the coming iteration; returns it."""
+        if len(self.candidates) > 1 and not self._plan and self._until_probe <= 0:
+            self._schedule_probe()
+        n = self._plan[0] if self._plan else self.threads
+        if n != self._running:
+            numba.set_num_threads(n)
+            self._running = n
+        self._t0 = time.perf_counter()
+        return n
+
+    def end(self, timed: bool = True) -> None:
+        """After the iteration begun last; ``timed``: its wall time is a fair sample."""
+        elapsed = time.perf_counter() - self._t0
+        n = self._running
+        self.counts[n] = self.counts.get(n, 0) + 1
+        if not timed:
+            return
+        if self._plan:
+            self._samples[self._plan.pop(0)].append(elapsed)
+            if not self._plan:  # probe done: keep the faster
+                self.threads = min(self.candidates, key=lambda c: float(np.median(self._samples[c])))
+                self._until_probe = self.recheck
+        else:
+            self._until_probe -= 1
 
 
 @contextmanager

@@ -20,12 +20,13 @@ same reason and converges several times faster.  Convergence:
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from ..model import Model
 from ..kernels import numba_threads
+from ..kernels.dispatch import ThreadTuner
 from ..kernels.adr_fused import adr_iteration
 from ..kernels.integrate import adr_measure, adr_update
 from .forces import ForceField
@@ -46,6 +47,7 @@ class StaticResult:
     history: dict
     wall_seconds: float
     bond_updates_per_second: float
+    thread_steps: dict = field(default_factory=dict)  # iterations run on each thread count (ThreadTuner)
 
 
 LAMBDA_BLOCK_VALUES = 1 << 22  # fictitious_density: (K, rows, NX) float64 blocks of 32 MB
@@ -140,12 +142,15 @@ def solve_static(model: Model, *, linear: bool = True, tolerance: float = 1e-6, 
     t0 = time.perf_counter()
     bar = progress_bar(max_iterations, "static (ADR)", quiet)
     damping = 0.0
+    tuner = ThreadTuner(field_.threads)  # the faster of field_.threads and 1, by timed iterations
     with numba_threads(field_.threads):  # node passes as the force kernel
         for it in range(1, max_iterations + 1):
+            field_.threads = tuner.begin()
             # f_old becomes F_int + b on the free components (it is what the update uses)
             num, den, res2 = sweep(it > 1, damping)
             damping = 2.0 * np.sqrt(num / den) if num > 0.0 and den > 0.0 else 0.0
             damping = min(float(damping), 1.99)
+            tuner.end(timed=it % check_every != 0)
             if it % check_every == 0:
                 residual = float(np.sqrt(res2)) / b_norm
                 history["iteration"].append(it)
@@ -162,4 +167,4 @@ def solve_static(model: Model, *, linear: bool = True, tolerance: float = 1e-6, 
     rate = field_.bond_updates * it / wall if wall > 0 else float("nan")
     return StaticResult(u=u, converged=converged, iterations=it, residual=residual,
                         history={k: np.asarray(vv) for k, vv in history.items()},
-                        wall_seconds=wall, bond_updates_per_second=rate)
+                        wall_seconds=wall, bond_updates_per_second=rate, thread_steps=dict(tuner.counts))

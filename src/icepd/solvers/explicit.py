@@ -20,6 +20,7 @@ from ..checkpoint import named_participants
 from ..contact import ContactForce
 from ..model import Model
 from ..kernels import numba_threads
+from ..kernels.dispatch import ThreadTuner
 from ..kernels.bond_state import damage
 from ..kernels.integrate import kick_drift, masked_square_sum, sparse_dot
 from .forces import ForceField
@@ -59,6 +60,7 @@ class DynamicResult:
     wall_seconds: float
     bond_updates_per_second: float
     snapshots: list = field(default_factory=list)
+    thread_steps: dict = field(default_factory=dict)  # steps run on each thread count (ThreadTuner)
 
 
 def check_time_step(model: Model, dt: float) -> float:
@@ -184,6 +186,7 @@ def solve_dynamic(model: Model, *, dt: float, steps: int, linear: bool = False, 
         for key, value in row.items():
             history.setdefault(key, []).append(value)
 
+    tuner = ThreadTuner(field_.threads)  # the faster of field_.threads and 1, by timed steps
     with numba_threads(field_.threads):  # node passes as the force kernel
         if resume is None:
             record(0, elastic)
@@ -193,6 +196,7 @@ def solve_dynamic(model: Model, *, dt: float, steps: int, linear: bool = False, 
             drive(0.5 * dt)
             kick_drift(u, v, field_.force, body, free_u8, has_body, inv_rho, hdt, dt, 1, True, u_single, single)
         for step in range(first, steps + 1):
+            field_.threads = tuner.begin()
             # u, v now hold u_n and v_{n-1/2}; du = dt v_{n-1/2}
             if has_body:
                 work += volume * sparse_dot(v_flat, body_idx, body_vals) * dt
@@ -226,6 +230,7 @@ def solve_dynamic(model: Model, *, dt: float, steps: int, linear: bool = False, 
             else:
                 drive((step + 0.5) * dt)
                 kick_drift(u, v, field_.force, body, free_u8, has_body, inv_rho, hdt, dt, 2, True, u_single, single)
+            tuner.end(timed=not (want or snap))
             if checkpoint is not None and step < steps and checkpoint.due(step):
                 # u, v hold u_{n+1}, v_{n+1/2}: the state at the top of the next step
                 ramp_state = {"force_driven": force_driven} if ramped else {}
@@ -240,4 +245,4 @@ def solve_dynamic(model: Model, *, dt: float, steps: int, linear: bool = False, 
     hist = {k: np.asarray(vals) for k, vals in history.items()}
     rate = field_.bond_updates * (steps - first + 1) / wall if wall > 0 else float("nan")
     return DynamicResult(u=u, v=v, history=hist, steps=steps, dt=dt, wall_seconds=wall,
-                         bond_updates_per_second=rate, snapshots=snapshots)
+                         bond_updates_per_second=rate, snapshots=snapshots, thread_steps=dict(tuner.counts))
