@@ -131,12 +131,25 @@ class FractureObserver:
         self.volume = lat.volume
 
     def __call__(self, model: Model, state) -> dict:
-        out = {}
-        out["broken_grain_boundary"], out["broken_interior"] = broken_by_class(model)
+        # the bond states change only when bonds break: with the same count broken so far
+        # (breaking is for good), the census and the crack tips are those of the last call
+        # (no bond broke in 46 of the fracture case's 100 history intervals)
+        if getattr(self, "_bonds_key", None) != state.broken_bonds:
+            self._bonds_part = self._bond_measures(model)
+            self._bonds_key = state.broken_bonds
+        bonds = self._bonds_part
+        out = {"broken_grain_boundary": bonds["broken_grain_boundary"], "broken_interior": bonds["broken_interior"]}
         for edge, mask in self.layer_masks.items():
             # force the plate exerts on the layer (N); its negative acts on the plate
             out[f"reaction_{edge}_x"] = float(state.force[0][mask].sum()) * self.volume
             out[f"reaction_{edge}_y"] = float(state.force[1][mask].sum()) * self.volume
+        out.update(bonds)
+        return out
+
+    def _bond_measures(self, model: Model) -> dict:
+        """Broken bonds by class and, per notch, the crack extension and tip."""
+        out = {}
+        out["broken_grain_boundary"], out["broken_interior"] = broken_by_class(model)
         if self.tips:
             damaged = (fast_damage(model.lattice, model.bonds) > DAMAGE_THRESHOLD) & self.real
             from scipy import ndimage
