@@ -109,3 +109,27 @@ def test_static_switching_threads_same_result(monkeypatch):
         out.append(res)
     assert set(out[1].thread_steps) == {1, 2}
     assert np.array_equal(out[0].u, out[1].u)
+
+
+def test_fewer_threads_only_when_clearly_faster(monkeypatch):
+    clock = FakeClock({2: 1.0, 1: 0.95})  # one thread 5% faster: within the margin, keep two
+    monkeypatch.setattr(dispatch.time, "perf_counter", clock)
+    monkeypatch.setattr(numba, "set_num_threads", lambda n: None)
+    tuner = ThreadTuner(2, window=4, recheck=50)
+    _drive(tuner, clock, 300)
+    assert tuner.threads == 2
+    clock.cost = {2: 1.0, 1: 0.8}  # 20% faster: take it
+    _drive(tuner, clock, 300)
+    assert tuner.threads == 1
+
+
+@pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs two numba threads")
+def test_solver_leaves_the_thread_count_as_it_found_it(monkeypatch):
+    import icepd.solvers.explicit as explicit
+
+    monkeypatch.setattr(explicit, "ThreadTuner", Switching)
+    case = icepd.load_case(ROOT / "cases" / "fracture.toml", ["grid.nx=80", "grid.ny=80"])
+    before = numba.get_num_threads()
+    for steps in (49, 50):  # ends on either thread count
+        solve_dynamic(build_model(case), dt=case.solver.dt, steps=steps, history_every=100, quiet=True)
+        assert numba.get_num_threads() == before

@@ -84,15 +84,17 @@ class BackgroundProcess:
         self.failed: str | None = None  # why it stopped being usable
 
     @classmethod
-    def start(cls, figures: bool = True, prepare_after: str | None = None) -> "BackgroundProcess | None":
+    def start(cls, figures: bool = True) -> "BackgroundProcess | None":
         """Launch the process (no waiting for it); None when :func:`enabled` is false or it cannot start.
 
-        ``figures``: it imports the plotting libraries, at once or, with ``prepare_after``,
-        once it has answered that job (the jobs sent first are what the run waits for).
+        ``figures``: it imports the plotting libraries first, before any job.  (Not after
+        the kernel warm-up: on a warm cache that put the imports into the run's first
+        solver steps, and the solver's thread probe then chose one thread for 420 steps
+        that two ran faster: solver 2.8-3.3 s instead of 2.4 s.)
         """
         if not enabled():
             return None
-        flags = ([] if figures else ["--no-figures"]) + (["--prepare-after", prepare_after] if prepare_after else [])
+        flags = [] if figures else ["--no-figures"]
         try:
             proc = subprocess.Popen([sys.executable, "-m", "icepd.background", *flags], stdin=subprocess.PIPE,
                                     stdout=subprocess.PIPE, start_new_session=True)
@@ -175,9 +177,9 @@ BUILD_TWICE_MAX_BYTES = 1 << 30
 
 
 def start_background(case, figures: bool) -> BackgroundProcess | None:
-    """The background process of an ``icepd run`` of ``case``, with the kernel warm-up of a
-    dynamic case queued (its node and observer kernels, compiled when the cache is cold); it
-    then prepares the plotting imports when ``figures``.  None when there is nothing for it
+    """The background process of an ``icepd run`` of ``case``: it imports the plotting libraries
+    first (when ``figures``), then does the kernel warm-up of a dynamic case (its node and
+    observer kernels, compiled when the cache is cold).  None when there is nothing for it
     to do or it is not :func:`enabled`.
 
     (Tried and left out: computing the grains there while the run imports numba.  The run
@@ -189,7 +191,7 @@ def start_background(case, figures: bool) -> BackgroundProcess | None:
                and case_memory_bytes(case) <= BUILD_TWICE_MAX_BYTES)
     if not (figures or warm_up):
         return None
-    proc = BackgroundProcess.start(figures=figures, prepare_after="warm_up" if warm_up else None)
+    proc = BackgroundProcess.start(figures=figures)
     if proc is not None and warm_up:
         proc.submit("warm_up", case)
     return proc
@@ -222,13 +224,10 @@ def _prepare() -> None:
     from . import plot, plot_contact, plot_strength  # noqa: F401
 
 
-def serve(jobs_in: BinaryIO, replies_out: BinaryIO, figures: bool = True, prepare_after: str | None = None) -> None:
-    """Answer jobs until ``jobs_in`` closes; the plotting imports (``figures``) come first,
-    or once the job ``prepare_after`` is answered."""
-    prepared = not figures
-    if not prepared and not prepare_after:
+def serve(jobs_in: BinaryIO, replies_out: BinaryIO, figures: bool = True) -> None:
+    """Answer jobs until ``jobs_in`` closes; the plotting imports (``figures``) come first."""
+    if figures:
         _prepare()
-        prepared = True
     while True:
         try:
             job, args = _read_frame(jobs_in)
@@ -239,9 +238,6 @@ def serve(jobs_in: BinaryIO, replies_out: BinaryIO, figures: bool = True, prepar
         except Exception as exc:  # reported to the run, which then does the job itself
             reply = ("error", f"{type(exc).__name__}: {exc}")
         _write_frame(replies_out, reply)
-        if not prepared and job == prepare_after:
-            _prepare()
-            prepared = True
 
 
 def main() -> None:
@@ -251,9 +247,7 @@ def main() -> None:
     replies = os.fdopen(os.dup(sys.stdout.fileno()), "wb")
     os.dup2(sys.stderr.fileno(), sys.stdout.fileno())  # a stray print cannot corrupt the replies
     try:
-        argv = sys.argv[1:]
-        after = argv[argv.index("--prepare-after") + 1] if "--prepare-after" in argv[:-1] else None
-        serve(sys.stdin.buffer, replies, figures="--no-figures" not in argv, prepare_after=after)
+        serve(sys.stdin.buffer, replies, figures="--no-figures" not in sys.argv[1:])
     except (BrokenPipeError, KeyboardInterrupt):
         pass
 

@@ -37,14 +37,16 @@ class ThreadTuner:
     calls :meth:`begin` before an iteration (it sets numba's thread count and
     returns it) and :meth:`end` after it, ``timed=False`` for iterations that
     do other work (history steps).  The tuner times ``window`` iterations on
-    each candidate, alternating, twice; keeps the one with the shorter median;
-    and probes again every ``recheck`` iterations, since the machine's load
+    each candidate, alternating, twice; keeps the one with the shorter median
+    (one thread only when its median is shorter by more than ``margin``: two
+    threads are right on an idle machine, and a probe is a short sample); and
+    probes again every ``recheck`` iterations, since the machine's load
     changes.  ``counts`` holds the iterations run on each thread count.
     """
 
-    def __init__(self, threads: int, window: int = 12, recheck: int = 400):
+    def __init__(self, threads: int, window: int = 12, recheck: int = 400, margin: float = 0.1):
         self.candidates = (int(threads), 1) if threads > 1 else (1,)
-        self.window, self.recheck = int(window), int(recheck)
+        self.window, self.recheck, self.margin = int(window), int(recheck), float(margin)
         self.threads = self.candidates[0]
         self.counts: dict[int, int] = {}
         self._plan: list[int] = []      # thread count of each coming timed iteration
@@ -79,8 +81,11 @@ class ThreadTuner:
             return
         if self._plan:
             self._samples[self._plan.pop(0)].append(elapsed)
-            if not self._plan:  # probe done: keep the faster
-                self.threads = min(self.candidates, key=lambda c: float(np.median(self._samples[c])))
+            if not self._plan:  # probe done: keep the faster (fewer threads only if clearly so)
+                median = {c: float(np.median(v)) for c, v in self._samples.items()}
+                best = min(self.candidates, key=median.get)
+                first = self.candidates[0]
+                self.threads = best if median[best] < (1.0 - self.margin) * median[first] else first
                 self._until_probe = self.recheck
         else:
             self._until_probe -= 1
@@ -91,14 +96,13 @@ def numba_threads(n: int):
     """Run the enclosed numba kernels on ``n`` threads (this Python thread only), then restore."""
     old = numba.get_num_threads()
     n = max(1, min(int(n), numba.config.NUMBA_NUM_THREADS))
-    if n == old:
-        yield
-        return
-    numba.set_num_threads(n)
+    if n != old:
+        numba.set_num_threads(n)
     try:
         yield
-    finally:
-        numba.set_num_threads(old)
+    finally:  # always: the enclosed code may have changed it (ThreadTuner)
+        if numba.get_num_threads() != old:
+            numba.set_num_threads(old)
 
 
 def all_kernels() -> tuple:

@@ -79,18 +79,25 @@ def compile_force_kernel(case: Case, model: Model) -> None:
 
 def finish_warm_up(case: Case, model: Model, background) -> float:
     """The run's side: when ``background`` (an :class:`icepd.background.BackgroundProcess`)
-    was given the ``"warm_up"`` job and the kernels are not cached, compile the force kernel
-    here, then wait for the background job.  Returns the seconds spent waiting for it."""
+    was given the ``"warm_up"`` job, compile the force kernel here if the kernels are not
+    cached, then wait for the background job.  Returns the seconds spent waiting for it.
+
+    The wait is for a warm cache too (the job then only checks the cache, and is
+    usually done before the model is): the background process is then idle when the
+    solver starts.  Busy there (its imports), it made the solver's thread probe
+    measure two threads at 3.5-4.4 ms per step instead of 0.65-1.0 ms, and the
+    solver ran its first 400 steps on one thread.
+    """
     if background is None or background.pending != "warm_up":
         return 0.0
-    if not needs_warm_up(case):
-        return 0.0  # cached: its answer is read before the next job
     import time
 
-    compile_force_kernel(case, model)
+    cold = needs_warm_up(case)
+    if cold:
+        compile_force_kernel(case, model)
     t0 = time.perf_counter()
     background.settle()  # the other kernels are in the cache now (or compile in the run as before)
-    return time.perf_counter() - t0
+    return time.perf_counter() - t0 if cold else 0.0
 
 
 def warm_up(case: Case) -> str:
