@@ -46,7 +46,7 @@ def test_figures_same_with_and_without_background(tmp_path, monkeypatch):
     monkeypatch.setattr(BackgroundProcess, "result", lambda self: answered.append(result(self)) or answered[-1])
     with_bg = _run(tmp_path, "with", monkeypatch, {"ICEPD_BACKGROUND": "1"})
     if background.usable_cores() >= 2:  # drawn by the background process
-        drawn = [a for a in answered if isinstance(a, list)]  # (the other answer: the kernel warm-up's)
+        drawn = [a for a in answered if isinstance(a, list)]  # (another answer: a kernel warm-up's)
         assert len(drawn) == 1 and sorted(Path(p).name for p in drawn[0]) == PNGS
     without = _run(tmp_path, "without", monkeypatch, {"ICEPD_BACKGROUND": "0"})
     for out in (with_bg, without):
@@ -64,7 +64,7 @@ def test_dead_background_process_falls_back(tmp_path, monkeypatch):
     def start_and_kill(**flags):
         proc = BackgroundProcess.__new__(BackgroundProcess)
         BackgroundProcess.__init__(proc, subprocess.Popen([sys.executable, "-c", "pass"], stdin=subprocess.PIPE,
-                                                          stdout=subprocess.PIPE))
+                                                          stdout=subprocess.PIPE, bufsize=0))
         proc.proc.wait()
         started.append(proc)
         return proc
@@ -81,7 +81,7 @@ def test_job_dying_midway_falls_back(tmp_path, monkeypatch):
     def start_mute(**flags):
         code = "import sys; sys.stdin.buffer.read(8); sys.exit(0)"
         return BackgroundProcess(subprocess.Popen([sys.executable, "-c", code], stdin=subprocess.PIPE,
-                                                  stdout=subprocess.PIPE))
+                                                  stdout=subprocess.PIPE, bufsize=0))
 
     monkeypatch.setattr(BackgroundProcess, "start", staticmethod(start_mute))
     out = _run(tmp_path, "mute", monkeypatch)
@@ -134,10 +134,32 @@ def test_jobs_answered_in_order_and_start_background(tmp_path):
 
     root = Path(__file__).resolve().parents[1]
     assert background.start_background(icepd.load_case(root / "cases" / "uniaxial.toml"), figures=False) is None
-    dynamic = background.start_background(icepd.load_case(root / "cases" / "fracture.toml", ["grid.nx=20",
-                                                                                             "grid.ny=20"]),
-                                          figures=False)
+    from icepd.solvers.warm_up import needs_warm_up, start_warm_up
+
+    case = icepd.load_case(root / "cases" / "fracture.toml", ["grid.nx=20", "grid.ny=20"])
+    dynamic = background.start_background(case, figures=False)
     with dynamic:
-        assert dynamic.pending == "warm_up"
+        assert dynamic.wait_ready() and dynamic.pending is None
+        cold = needs_warm_up(case)
+        assert start_warm_up(case, dynamic) == cold  # a job only on a cold cache
+        assert dynamic.pending == ("warm_up" if cold else None)
         dynamic.settle()
-        assert dynamic.pending is None
+        assert dynamic.pending is None and not needs_warm_up(case)
+
+
+def test_hung_process_is_not_waited_for(monkeypatch):
+    """A process that never answers: the ready wait gives up after its timeout, a job after
+    JOB_TIMEOUT (the process is killed; the caller then does the work itself)."""
+    import time
+
+    proc = BackgroundProcess(subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"],
+                                              stdin=subprocess.PIPE, stdout=subprocess.PIPE, bufsize=0))
+    t0 = time.perf_counter()
+    assert proc.wait_ready(timeout=0.3) is False
+    monkeypatch.setattr(background, "JOB_TIMEOUT", 0.3)
+    assert proc.submit("figures", {}, "nowhere", 1.0, 1.0, "")
+    with pytest.raises(BackgroundError, match="did not answer|never became ready"):
+        proc.result()
+    assert time.perf_counter() - t0 < 5.0
+    proc.close(wait=True)
+    assert proc.proc.returncode is not None

@@ -133,3 +133,15 @@ def test_solver_leaves_the_thread_count_as_it_found_it(monkeypatch):
     for steps in (49, 50):  # ends on either thread count
         solve_dynamic(build_model(case), dt=case.solver.dt, steps=steps, history_every=100, quiet=True)
         assert numba.get_num_threads() == before
+
+
+def test_a_passing_load_is_looked_at_again_soon(monkeypatch):
+    clock = FakeClock({2: 4.0, 1: 1.5})  # the first probe sees a busy machine
+    monkeypatch.setattr(dispatch.time, "perf_counter", clock)
+    monkeypatch.setattr(numba, "set_num_threads", lambda n: None)
+    tuner = ThreadTuner(2, window=4, recheck=400)
+    _drive(tuner, clock, 16)  # one probe
+    assert tuner.threads == 1
+    clock.cost = {2: 1.0, 1: 1.5}  # the load is gone
+    _drive(tuner, clock, 32 + 16)  # back to two threads long before ``recheck``
+    assert tuner.threads == 2

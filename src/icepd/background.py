@@ -38,6 +38,10 @@ from typing import BinaryIO
 
 _HEADER = struct.Struct("!Q")
 ENV_SWITCH = "ICEPD_BACKGROUND"
+#: seconds the run waits for the process's imports before its solver (then it goes on without)
+READY_TIMEOUT = 3.0
+#: seconds a job may take (a hung process is killed and the run does the job itself)
+JOB_TIMEOUT = 600.0
 
 
 class BackgroundError(RuntimeError):
@@ -46,17 +50,31 @@ class BackgroundError(RuntimeError):
 
 def _write_frame(stream: BinaryIO, obj) -> None:
     data = pickle.dumps(obj, protocol=pickle.HIGHEST_PROTOCOL)
-    stream.write(_HEADER.pack(len(data)))
-    stream.write(data)
+    view = memoryview(_HEADER.pack(len(data)) + data)
+    while view:  # an unbuffered pipe may take part of it
+        written = stream.write(view)
+        view = view[written if written is not None else 0:]
     stream.flush()
 
 
+def _read_exactly(stream: BinaryIO, size: int) -> bytes:
+    """``size`` bytes (an unbuffered pipe returns what is there: read until all came)."""
+    chunks, got = [], 0
+    while got < size:
+        chunk = stream.read(size - got)
+        if not chunk:
+            break
+        chunks.append(chunk)
+        got += len(chunk)
+    return b"".join(chunks)
+
+
 def _read_frame(stream: BinaryIO):
-    head = stream.read(_HEADER.size)
+    head = _read_exactly(stream, _HEADER.size)
     if len(head) < _HEADER.size:
         raise EOFError("the other process closed the pipe")
     (size,) = _HEADER.unpack(head)
-    data = stream.read(size)
+    data = _read_exactly(stream, size)
     if len(data) < size:
         raise EOFError("the other process closed the pipe mid-frame")
     return pickle.loads(data)
@@ -81,6 +99,7 @@ class BackgroundProcess:
     def __init__(self, proc: subprocess.Popen):
         self.proc = proc
         self._pending: deque[str] = deque()  # submitted jobs not yet answered, oldest first
+        self.ready = False  # its imports are done (its first frame says so)
         self.failed: str | None = None  # why it stopped being usable
 
     @classmethod
@@ -96,8 +115,9 @@ class BackgroundProcess:
             return None
         flags = [] if figures else ["--no-figures"]
         try:
+            # unbuffered replies: a waiting select() on the pipe then sees every frame
             proc = subprocess.Popen([sys.executable, "-m", "icepd.background", *flags], stdin=subprocess.PIPE,
-                                    stdout=subprocess.PIPE, start_new_session=True)
+                                    stdout=subprocess.PIPE, start_new_session=True, bufsize=0)
         except OSError:
             return None
         return cls(proc)
@@ -132,16 +152,49 @@ class BackgroundProcess:
         self._pending.append(job)
         return True
 
+    def _answered_within(self, timeout: float | None) -> bool:
+        """Whether the process's next frame starts within ``timeout`` seconds (None: wait)."""
+        if timeout is None or os.name == "nt":  # (no select on pipes there: wait)
+            return True
+        import select
+
+        readable, _, _ = select.select([self.proc.stdout], [], [], timeout)
+        return bool(readable)
+
+    def _read(self, during: str, timeout: float | None = None):
+        if not self._answered_within(timeout):
+            self.failed = f"the background process did not answer within {timeout:g} s during {during}"
+            self.proc.kill()
+            raise BackgroundError(self.failed)
+        try:
+            return _read_frame(self.proc.stdout)
+        except (EOFError, OSError, pickle.UnpicklingError) as exc:
+            self.failed = f"the background process stopped during {during} ({exc})"
+            raise BackgroundError(self.failed) from None
+
+    def wait_ready(self, timeout: float | None = READY_TIMEOUT) -> bool:
+        """Wait, at most ``timeout`` seconds, until the process has done its imports (it is
+        idle then, unless given a job); False when it is not ready by then or not usable."""
+        if not self.ready and self.usable:
+            if not self._answered_within(timeout):
+                return False
+            try:
+                status, _ = self._read("its imports")
+            except BackgroundError:
+                return False
+            self.ready = status == "ready"
+        return self.ready
+
     def result(self):
         """The return value of the oldest pending job (waits); :class:`BackgroundError` if it failed."""
         if not self._pending:
             raise BackgroundError("no job was submitted")
         job = self._pending.popleft()
-        try:
-            status, value = _read_frame(self.proc.stdout)
-        except (EOFError, OSError, pickle.UnpicklingError) as exc:
-            self.failed = f"the background process stopped during {job!r} ({exc})"
-            raise BackgroundError(self.failed) from None
+        if not self.wait_ready(timeout=JOB_TIMEOUT):
+            self.failed = self.failed or f"the background process never became ready for {job!r}"
+            self.proc.kill()
+            raise BackgroundError(self.failed)
+        status, value = self._read(repr(job), timeout=JOB_TIMEOUT)
         if status != "ok":
             raise BackgroundError(f"{job}: {value}")
         return value
@@ -178,9 +231,9 @@ BUILD_TWICE_MAX_BYTES = 1 << 30
 
 def start_background(case, figures: bool) -> BackgroundProcess | None:
     """The background process of an ``icepd run`` of ``case``: it imports the plotting libraries
-    first (when ``figures``), then does the kernel warm-up of a dynamic case (its node and
-    observer kernels, compiled when the cache is cold).  None when there is nothing for it
-    to do or it is not :func:`enabled`.
+    (when ``figures``) and is then ready for the kernel warm-up of a dynamic case on a cold
+    cache (:func:`icepd.solvers.warm_up.start_warm_up`) and the figures.  None when there is
+    nothing for it to do or it is not :func:`enabled`.
 
     (Tried and left out: computing the grains there while the run imports numba.  The run
     waited 0.35 s for them and was not faster: 4.07, 4.85, 4.27, 4.89 s against 3.77, 4.70,
@@ -191,10 +244,7 @@ def start_background(case, figures: bool) -> BackgroundProcess | None:
                and case_memory_bytes(case) <= BUILD_TWICE_MAX_BYTES)
     if not (figures or warm_up):
         return None
-    proc = BackgroundProcess.start(figures=figures)
-    if proc is not None and warm_up:
-        proc.submit("warm_up", case)
-    return proc
+    return BackgroundProcess.start(figures=figures)
 
 
 def _figures(data, out, lx, ly, title):
@@ -225,9 +275,11 @@ def _prepare() -> None:
 
 
 def serve(jobs_in: BinaryIO, replies_out: BinaryIO, figures: bool = True) -> None:
-    """Answer jobs until ``jobs_in`` closes; the plotting imports (``figures``) come first."""
+    """Answer jobs until ``jobs_in`` closes; the plotting imports (``figures``) come first,
+    then the first frame, ``("ready", None)``."""
     if figures:
         _prepare()
+    _write_frame(replies_out, ("ready", None))
     while True:
         try:
             job, args = _read_frame(jobs_in)

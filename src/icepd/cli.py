@@ -130,7 +130,9 @@ def cmd_run(args) -> int:
     from .model import build_model
     from .runner import run
     from .solvers.explicit import check_time_step
+    from .solvers.warm_up import start_warm_up
 
+    start_warm_up(case, args.background)  # a cold cache: the node kernels compile there meanwhile
     model = build_model(case)
     if case.solver.kind == "dynamic":
         check_time_step(model, case.solver.dt)

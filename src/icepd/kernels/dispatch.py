@@ -41,7 +41,11 @@ class ThreadTuner:
     (one thread only when its median is shorter by more than ``margin``: two
     threads are right on an idle machine, and a probe is a short sample); and
     probes again every ``recheck`` iterations, since the machine's load
-    changes.  ``counts`` holds the iterations run on each thread count.
+    changes; after choosing one thread it looks again sooner (8 windows,
+    doubling up to ``recheck``), as that load may pass: at the start of
+    ``icepd run`` the background process may still be importing, and a probe
+    then saw two threads at 3.5-4.4 ms per step instead of 0.65-1.0 ms.
+    ``counts`` holds the iterations run on each thread count.
     """
 
     def __init__(self, threads: int, window: int = 12, recheck: int = 400, margin: float = 0.1):
@@ -52,6 +56,7 @@ class ThreadTuner:
         self._plan: list[int] = []      # thread count of each coming timed iteration
         self._samples: dict[int, list[float]] = {}
         self._until_probe = 0
+        self._backoff = 8 * self.window  # iterations to the next probe after choosing fewer threads
         self._t0 = 0.0
         self._running = self.threads
 
@@ -86,7 +91,12 @@ class ThreadTuner:
                 best = min(self.candidates, key=median.get)
                 first = self.candidates[0]
                 self.threads = best if median[best] < (1.0 - self.margin) * median[first] else first
-                self._until_probe = self.recheck
+                if self.threads == first:
+                    self._backoff = 8 * self.window
+                    self._until_probe = self.recheck
+                else:  # maybe a passing load (another process starting): look again soon, then less often
+                    self._until_probe = self._backoff
+                    self._backoff = min(2 * self._backoff, self.recheck)
         else:
             self._until_probe -= 1
 

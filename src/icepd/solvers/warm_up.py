@@ -6,7 +6,8 @@ seconds for the nonlinear, breaking law), then the node pass, the damage
 field, the broken-bond census and two small sums (about 2.7 s together).
 ``icepd run`` splits the two groups between two cores:
 
-- the background process (:mod:`icepd.background`, job ``"warm_up"``) runs
+- the background process (:mod:`icepd.background`, job ``"warm_up"``, given by
+  :func:`start_warm_up` as soon as the run has imported numba and seen the cache) runs
   :func:`warm_up`: the same case for two steps with :class:`ZeroForceField`,
   a force field that computes no bond forces, so every kernel of the run but
   the force kernel is compiled with the run's own argument types and saved in
@@ -77,27 +78,29 @@ def compile_force_kernel(case: Case, model: Model) -> None:
     field.evaluate(np.zeros((2,) + model.lattice.shape), energy=True)
 
 
-def finish_warm_up(case: Case, model: Model, background) -> float:
-    """The run's side: when ``background`` (an :class:`icepd.background.BackgroundProcess`)
-    was given the ``"warm_up"`` job, compile the force kernel here if the kernels are not
-    cached, then wait for the background job.  Returns the seconds spent waiting for it.
+def start_warm_up(case: Case, background) -> bool:
+    """Give ``background`` (an :class:`icepd.background.BackgroundProcess`, or None) the
+    ``"warm_up"`` job when :func:`needs_warm_up`; True when it was given."""
+    return background is not None and needs_warm_up(case) and background.submit("warm_up", case)
 
-    The wait is for a warm cache too (the job then only checks the cache, and is
-    usually done before the model is): the background process is then idle when the
-    solver starts.  Busy there (its imports), it made the solver's thread probe
-    measure two threads at 3.5-4.4 ms per step instead of 0.65-1.0 ms, and the
-    solver ran its first 400 steps on one thread.
+
+def finish_warm_up(case: Case, model: Model, background) -> float:
+    """The run's side, before its solver: with the ``"warm_up"`` job given (a cold cache),
+    compile the force kernel here, then wait for the job.  Returns the seconds spent
+    waiting for it.
+
+    (Waiting on a warm cache too, until the background process has done its imports,
+    kept them out of the solver's first steps but cost 0.2-0.3 s: the solver's thread
+    probe instead looks again soon when it chose one thread, ThreadTuner.)
     """
     if background is None or background.pending != "warm_up":
         return 0.0
     import time
 
-    cold = needs_warm_up(case)
-    if cold:
-        compile_force_kernel(case, model)
+    compile_force_kernel(case, model)
     t0 = time.perf_counter()
     background.settle()  # the other kernels are in the cache now (or compile in the run as before)
-    return time.perf_counter() - t0 if cold else 0.0
+    return time.perf_counter() - t0
 
 
 def warm_up(case: Case) -> str:
