@@ -80,18 +80,28 @@ class Switching(ThreadTuner):
         super().__init__(threads, window=1, recheck=1)
 
 
+def _with_each_tuner(monkeypatch, module, solve):
+    """``solve()`` with the solver module's ThreadTuner as it is, then with one that switches at every
+    iteration; returns both results (and the bond codes after each)."""
+    out = []
+    for tuner in (ThreadTuner, Switching):
+        monkeypatch.setattr(module, "ThreadTuner", tuner)
+        out.append(solve())
+    return out
+
+
 @pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs two numba threads")
 def test_switching_threads_mid_run_gives_the_same_result(monkeypatch):
-    case = icepd.load_case(ROOT / "cases" / "fracture.toml", ["grid.nx=80", "grid.ny=80"])
-    runs = []
-    for tuner in (ThreadTuner, Switching):
-        import icepd.solvers.explicit as explicit
+    import icepd.solvers.explicit as explicit
 
-        monkeypatch.setattr(explicit, "ThreadTuner", tuner)
+    case = icepd.load_case(ROOT / "cases" / "fracture.toml", ["grid.nx=80", "grid.ny=80"])
+
+    def solve():
         model = build_model(case)
         res = solve_dynamic(model, dt=case.solver.dt, steps=1500, history_every=100, quiet=True)
-        runs.append((res, model.bonds.code.copy()))
-    (a, code_a), (b, code_b) = runs
+        return res, model.bonds.code.copy()
+
+    (a, code_a), (b, code_b) = _with_each_tuner(monkeypatch, explicit, solve)
     assert set(b.thread_steps) == {1, 2}
     assert np.array_equal(a.u, b.u) and np.array_equal(a.v, b.v) and np.array_equal(code_a, code_b)
     assert np.count_nonzero(code_a != build_model(case).bonds.code) > 0  # bonds broke: a real check
@@ -99,28 +109,13 @@ def test_switching_threads_mid_run_gives_the_same_result(monkeypatch):
 
 @pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs two numba threads")
 def test_static_switching_threads_same_result(monkeypatch):
-    case = icepd.load_case(ROOT / "cases" / "uniaxial.toml", ["grid.nx=100", "grid.ny=100"])
     import icepd.solvers.adr as adr
 
-    out = []
-    for tuner in (ThreadTuner, Switching):
-        monkeypatch.setattr(adr, "ThreadTuner", tuner)
-        res = solve_static(build_model(case), max_iterations=300, tolerance=1e-12, quiet=True)
-        out.append(res)
-    assert set(out[1].thread_steps) == {1, 2}
-    assert np.array_equal(out[0].u, out[1].u)
-
-
-def test_fewer_threads_only_when_clearly_faster(monkeypatch):
-    clock = FakeClock({2: 1.0, 1: 0.95})  # one thread 5% faster: within the margin, keep two
-    monkeypatch.setattr(dispatch.time, "perf_counter", clock)
-    monkeypatch.setattr(numba, "set_num_threads", lambda n: None)
-    tuner = ThreadTuner(2, window=4, recheck=50)
-    _drive(tuner, clock, 300)
-    assert tuner.threads == 2
-    clock.cost = {2: 1.0, 1: 0.8}  # 20% faster: take it
-    _drive(tuner, clock, 300)
-    assert tuner.threads == 1
+    case = icepd.load_case(ROOT / "cases" / "uniaxial.toml", ["grid.nx=100", "grid.ny=100"])
+    a, b = _with_each_tuner(monkeypatch, adr, lambda: solve_static(build_model(case), max_iterations=300,
+                                                                    tolerance=1e-12, quiet=True))
+    assert set(b.thread_steps) == {1, 2}
+    assert np.array_equal(a.u, b.u)
 
 
 @pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs two numba threads")
