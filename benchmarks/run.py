@@ -171,7 +171,7 @@ def startup_timing(repeats: int = 3) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         for name, case in cases.items():
             cmd = case + ["--set", "grid.nx=20", "--set", "grid.ny=20", "--quiet"]
-            subprocess.run(exe + cmd + ["--out", f"{tmp}/warm"], check=True, capture_output=True, cwd=ROOT)
+            subprocess.run(exe + cmd + ["--out", f"{tmp}/warm-{name}"], check=True, capture_output=True, cwd=ROOT)
             best = float("inf")
             for i in range(repeats):
                 t0 = time.perf_counter()
