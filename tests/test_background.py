@@ -163,3 +163,11 @@ def test_hung_process_is_not_waited_for(monkeypatch):
     assert time.perf_counter() - t0 < 5.0
     proc.close(wait=True)
     assert proc.proc.returncode is not None
+
+
+def test_no_background_process_for_a_large_run():
+    import icepd
+
+    root = Path(__file__).resolve().parents[1]
+    big = icepd.load_case(root / "cases" / "fracture.toml", ["grid.nx=6000", "grid.ny=6000"])
+    assert background.start_background(big, figures=True) is None

@@ -225,7 +225,9 @@ class BackgroundProcess:
         return False
 
 
-#: a model estimated above this is not built a second time in the background (warm-up)
+#: a run estimated above this gets no background process (its model built twice, or its figure
+#: arrays copied there, would cost memory the estimate of ``icepd info`` does not count; the
+#: seconds saved are small beside such a run)
 BUILD_TWICE_MAX_BYTES = 1 << 30
 
 
@@ -240,8 +242,9 @@ def start_background(case, figures: bool) -> BackgroundProcess | None:
     4.33, 4.00 s without, alternating.)"""
     from .memory import case_memory_bytes
 
-    warm_up = (case.solver.kind == "dynamic" and not case.indenter
-               and case_memory_bytes(case) <= BUILD_TWICE_MAX_BYTES)
+    if case_memory_bytes(case) > BUILD_TWICE_MAX_BYTES:
+        return None  # a large run: its second model, or a copy of its figure arrays, would cost memory
+    warm_up = case.solver.kind == "dynamic" and not case.indenter
     if not (figures or warm_up):
         return None
     return BackgroundProcess.start(figures=figures)
