@@ -139,7 +139,7 @@ def test_jobs_answered_in_order_and_start_background(tmp_path):
     case = icepd.load_case(root / "cases" / "fracture.toml", ["grid.nx=20", "grid.ny=20"])
     dynamic = background.start_background(case, figures=False)
     with dynamic:
-        assert dynamic.wait_ready() and dynamic.pending is None
+        assert dynamic.wait_ready(timeout=60) and dynamic.pending is None
         cold = needs_warm_up(case)
         assert start_warm_up(case, dynamic) == cold  # a job only on a cold cache
         assert dynamic.pending == ("warm_up" if cold else None)

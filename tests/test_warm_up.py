@@ -14,7 +14,6 @@ import pytest
 import icepd
 from icepd.model import build_model
 from icepd.solvers.explicit import solve_dynamic
-from icepd.solvers.forces import ForceField
 from icepd.solvers.warm_up import ZeroForceField, needs_warm_up, run_kernels
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -63,15 +62,19 @@ def test_zero_force_field_changes_nothing():
     # no internal force: free nodes keep the zero velocity they start with
     free = model.loads.free & ~model.loads.driven
     assert np.all(res.v[free] == 0.0)
-    real = ForceField(model, linear=False, breaking=True)
-    assert real.force.dtype == ZeroForceField(model, linear=False, breaking=True).force.dtype
+    single = ZeroForceField(model, linear=False, breaking=True, precision="float32")
+    single.evaluate(np.ones((2,) + model.lattice.shape))  # the run's float32 arrays, zero forces
+    assert single.force.dtype == np.float32 and not single.force.any()
 
 
 def test_needs_warm_up_only_for_dynamic_runs():
     static = icepd.load_case(ROOT / "cases" / "uniaxial.toml")
     assert not needs_warm_up(static)
     dynamic = icepd.load_case(ROOT / "cases" / "fracture.toml", SMALL)
+    from icepd.kernels.cache import has_current_entry
+
     assert len(run_kernels(dynamic)) >= 5
-    assert needs_warm_up(dynamic) in (True, False)  # depends on this machine's cache
+    assert needs_warm_up(dynamic) == (not all(has_current_entry(k) for k in run_kernels(dynamic)))
+    assert not needs_warm_up(icepd.load_case(ROOT / "cases" / "ice_cylinder.toml"))  # indenters: not split
     big = icepd.load_case(ROOT / "cases" / "fracture.toml", ["grid.nx=6000", "grid.ny=6000"])
     assert not needs_warm_up(big)  # not built twice

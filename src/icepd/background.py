@@ -13,8 +13,9 @@ while the run writes ``result.h5`` and ``fields.vtu`` (job ``"figures"``).
 
 Jobs are plain functions of :data:`JOBS` (for example ``"figures"``:
 :func:`icepd.plot.plot_arrays`), called with pickled arguments and answered
-with their pickled return value, one job at a time, over the process's
-stdin and stdout (frames of an 8-byte length and a pickle).  Nothing
+with their pickled return value, in the order sent, over the process's
+stdin and stdout (frames of an 8-byte length and a pickle; the first frame
+the process sends, ``("ready", None)``, says its imports are done).  Nothing
 depends on it: when the process cannot be started, dies, or a job fails,
 :meth:`BackgroundProcess.result` raises :class:`BackgroundError` and the
 caller does the work itself (:func:`icepd.io.write_run` draws the figures in
@@ -38,8 +39,6 @@ from typing import BinaryIO
 
 _HEADER = struct.Struct("!Q")
 ENV_SWITCH = "ICEPD_BACKGROUND"
-#: seconds the run waits for the process's imports before its solver (then it goes on without)
-READY_TIMEOUT = 3.0
 #: seconds a job may take (a hung process is killed and the run does the job itself)
 JOB_TIMEOUT = 600.0
 
@@ -172,7 +171,7 @@ class BackgroundProcess:
             self.failed = f"the background process stopped during {during} ({exc})"
             raise BackgroundError(self.failed) from None
 
-    def wait_ready(self, timeout: float | None = READY_TIMEOUT) -> bool:
+    def wait_ready(self, timeout: float | None) -> bool:
         """Wait, at most ``timeout`` seconds, until the process has done its imports (it is
         idle then, unless given a job); False when it is not ready by then or not usable."""
         if not self.ready and self.usable:

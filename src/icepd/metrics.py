@@ -129,12 +129,13 @@ class FractureObserver:
         self.layer_masks.update({c.name: c.mask for c in model.loads.conditions
                                  if c.edge is None and c.type in ("fixed", "velocity", "displacement")})
         self.volume = lat.volume
+        self._bonds_key, self._bonds_part = None, {}  # the bond measures and the broken count they are for
 
     def __call__(self, model: Model, state) -> dict:
         # the bond states change only when bonds break: with the same count broken so far
         # (breaking is for good), the census and the crack tips are those of the last call
         # (no bond broke in 46 of the fracture case's 100 history intervals)
-        if getattr(self, "_bonds_key", None) != state.broken_bonds:
+        if self._bonds_key != state.broken_bonds:
             self._bonds_part = self._bond_measures(model)
             self._bonds_key = state.broken_bonds
         bonds = self._bonds_part

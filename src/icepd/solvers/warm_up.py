@@ -34,7 +34,6 @@ from ..model import Model
 from .forces import ForceField
 
 
-
 class ZeroForceField(ForceField):
     """A :class:`ForceField` whose evaluations give zero force and energy and break nothing
     (same arrays and types as the real field, no bond kernel called)."""
