@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import copy
+import csv
+from pathlib import Path
 
 import pytest
 
@@ -48,3 +50,28 @@ def make_case(base: dict, **changes):
 @pytest.fixture
 def uniaxial_dict():
     return copy.deepcopy(UNIAXIAL)
+
+
+# docs/fig16_table.csv was written by `icepd sweep sweeps/paper_fig16.toml`: a table the code wrote, so
+# the tests compare with it as with a stored reference.  Its integer columns (broken-bond counts) are
+# exact on every CPU.  Its float columns are derived from sums whose order depends on the vector width
+# numba compiles for (AVX-512, AVX2, generic): measured to differ by one unit in the last place
+# (80.66846067367473 against ...474, 1.2e-16 relative) between an AVX-512 and an AVX2 machine.  They are
+# compared to FIG16_FLOAT_RTOL, a million times that and still far below any physical change (one bond
+# more or less moves the fractions by 1e-4 and the crack speed by 1e-3 relative).
+FIG16_TABLE = Path(__file__).resolve().parents[1] / "docs" / "fig16_table.csv"
+FIG16_FLOAT_RTOL = 1e-9
+
+
+def fig16_row(n: int, gbc: float) -> dict:
+    """The docs/fig16_table.csv row of grid N x N and GBC ``gbc`` (values as the CSV's strings)."""
+    with open(FIG16_TABLE) as f:
+        return next(r for r in csv.DictReader(f) if int(r["grid.nx"]) == n and float(r["material.gbc"]) == gbc)
+
+
+def assert_matches_table_float(value, cell: str, key: str) -> None:
+    """``value`` equals the table's float ``cell`` to FIG16_FLOAT_RTOL; an empty cell means None."""
+    if cell == "":
+        assert value is None, key
+    else:
+        assert value == pytest.approx(float(cell), rel=FIG16_FLOAT_RTOL, abs=0.0), key

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 import icepd
+from conftest import assert_matches_table_float, fig16_row
 from icepd.metrics import SPEED_WINDOW_HORIZONS, coalescence_jumps, crack_speed_measures, rayleigh_speed
 
 C_R = rayleigh_speed(9.584e9, 917.0)
@@ -73,14 +74,12 @@ def test_fracture_crack_speed_below_rayleigh(gbc):
 
 @pytest.mark.parametrize("n,gbc", [(75, 1.0), pytest.param(200, 2.0, marks=pytest.mark.slow)])
 def test_fig16_table_speed_columns_are_this_metric(n, gbc):
-    """docs/fig16_table.csv's crack-speed columns come from this metric (N = 75, GBC = 1: no mean, two jumps)."""
-    import csv
-
-    with open(Path(__file__).resolve().parents[1] / "docs" / "fig16_table.csv") as f:
-        row = next(r for r in csv.DictReader(f) if int(r["grid.nx"]) == n and float(r["material.gbc"]) == gbc)
+    """docs/fig16_table.csv's crack-speed columns come from this metric (N = 75, GBC = 1: no mean, two jumps);
+    floats to FIG16_FLOAT_RTOL (conftest: they move in the last digit between CPUs)."""
+    row = fig16_row(n, gbc)
     s = icepd.run(icepd.load_case(FRACTURE, [f"grid.nx={n}", f"grid.ny={n}", f"material.gbc={gbc}"])).summary
     for key in ("max_crack_speed", "mean_crack_speed"):
-        assert (s[key] is None and row[key] == "") or s[key] == float(row[key]), key
+        assert_matches_table_float(s[key], row[key], key)
     if n == 75:
         assert s["mean_crack_speed"] is None and len(s["coalescence"]) == 2
 

@@ -18,6 +18,7 @@ from icepd.model import build_model
 from icepd.runner import info
 
 import test_crystal
+from conftest import assert_matches_table_float, fig16_row
 
 TRACTION = test_crystal.TRACTION
 # the crystal tests' one- and two-grain plates with the fitted law (and angles off the lattice)
@@ -290,23 +291,17 @@ def test_real_ice_example_floor_smoke(capsys):
     assert worst[(q12 + 2 * q66) / 3] < worst[(q12 + q66) / 2]
 
 
-def fig16_row(n, gbc):
-    import csv
-
-    with open(Path(__file__).resolve().parents[1] / "docs" / "fig16_table.csv") as f:
-        return next(r for r in csv.DictReader(f) if int(r["grid.nx"]) == n and float(r["material.gbc"]) == gbc)
-
-
 @pytest.mark.parametrize("n,gbc", [(75, 0.5), pytest.param(200, 1.0, marks=pytest.mark.slow)])
 def test_paper_law_reproduces_the_fig16_table_exactly(n, gbc):
-    """crystal = "paper" (the default) is the law the paper's study was run with: same counts and the same
-    energy balance error to the last digit as docs/fig16_table.csv."""
+    """crystal = "paper" (the default) is the law the paper's study was run with: the same counts as
+    docs/fig16_table.csv, exactly, and the same fractions and energy balance error to FIG16_FLOAT_RTOL
+    (conftest: floats move in the last digit between CPUs)."""
     s = icepd.run(icepd.load_case(FRACTURE, [f"grid.nx={n}", f"grid.ny={n}", f"material.gbc={gbc}"]), None).summary
     row = fig16_row(n, gbc)
     for key in ("broken_bonds", "broken_grain_boundary", "broken_interior"):
         assert s[key] == int(row[key]), key
     for key in ("intergranular_fraction", "gb_bond_share", "damaged_area_fraction", "energy_balance_error"):
-        assert s[key] == float(row[key]), key
+        assert_matches_table_float(s[key], row[key], key)
 
 
 def test_an_inexact_fit_is_reported_not_hidden():
