@@ -9,7 +9,7 @@ process (``--probe N``) measures:
 - ``solver_steady_bytes``: the largest resident memory sampled at the
   solver's history steps (model and solver state in memory);
 - ``run_peak_bytes``: the peak resident memory of the whole run
-  (:func:`icepd.runner.run` without figures: solve, result arrays, HDF5 and VTU);
+  (:func:`icepd.driver.runner.run` without figures: solve, result arrays, HDF5 and VTU);
 - ``memory_bytes``: :meth:`icepd.model.Model.memory_bytes`, the prediction.
 
 Peaks are whole-process numbers (Linux ``VmHWM``), so they include the
@@ -62,7 +62,7 @@ def probe(n: int, steps: int, vtu: bool = True) -> dict:
     sys.path.insert(0, str(ROOT / "src"))
     import icepd
     from icepd.model import build_model
-    from icepd.runner import run
+    from icepd.driver.runner import run
 
     baseline = _rss()
     case = icepd.load_case(ROOT / "cases" / "fracture.toml",

@@ -41,7 +41,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 
-from icepd import bench  # noqa: E402
+from icepd.studies import bench  # noqa: E402
 
 
 def scaling_table(recs) -> str:

@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 import icepd
-from icepd import material
+from icepd.core import material
 
 CASES = Path(__file__).resolve().parents[1] / "cases"
 
@@ -33,7 +33,7 @@ CASES = Path(__file__).resolve().parents[1] / "cases"
 def floor(angles=(0, 10, 20, 30, 45, 60, 72, 80, 90), qs=None, divisions: int = 60) -> dict:
     """u_x and u_y rel. L2 of an FEM with Q12 = Q66 = q against the FEM with the real Q (Gammon),
     single grain 1.2 mm, clamped, P = 600 MPa, quad2 with h = L / divisions, sampled on 40 x 40 points."""
-    from icepd.fem import solve_plate
+    from icepd.analysis.fem import solve_plate
 
     length, load = 1.2e-3, 600e6
     q11, q22, q12, q66 = material.gammon_q()
@@ -70,9 +70,9 @@ RUNS = [("single_grain", ["grains.theta_deg=45"], "single grain 45"),
 
 
 def table(extra=()) -> dict:
-    """Each case with the fitted law through :func:`icepd.validate.validate` (linear, no refinement
+    """Each case with the fitted law through :func:`icepd.studies.validate.validate` (linear, no refinement
     solve, no figures): both laws against the real-ice FEM, and both represented materials' FEM gaps."""
-    from icepd.validate import validate
+    from icepd.studies.validate import validate
 
     rows = {}
     for name, overrides, label in RUNS:
@@ -106,10 +106,10 @@ def resolution(sizes=(100, 200, 300, 400), labels=("single grain 45", "double gr
     pixelated grains, which matters for the polycrystal; two solves per N).  Rows are printed as
     they finish (JSON) and, with ``out``, rewritten to that file after each.
     """
-    from icepd.fem import solve_plate
+    from icepd.analysis.fem import solve_plate
     from icepd.model import build_model
-    from icepd.runner import run
-    from icepd.validate import check_case, fem_stiffness, field_errors, real_ice_stiffness
+    from icepd.driver.runner import run
+    from icepd.studies.validate import check_case, fem_stiffness, field_errors, real_ice_stiffness
 
     runs = {label: (name, overrides) for name, overrides, label in RUNS}
     rows, fem_cache = [], {}

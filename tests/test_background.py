@@ -1,4 +1,4 @@
-"""The background process of ``icepd run`` (icepd.background): same run directory with it,
+"""The background process of ``icepd run`` (icepd.driver.background): same run directory with it,
 without it, and when it fails; the plotting side never loads numba."""
 
 from __future__ import annotations
@@ -11,8 +11,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from icepd import background, cli
-from icepd.background import BackgroundError, BackgroundProcess
+from icepd.driver import background, process
+from icepd import cli
+from icepd.driver.process import BackgroundError, BackgroundProcess
 
 from test_case_cli import TINY_DYNAMIC
 
@@ -45,7 +46,7 @@ def test_figures_same_with_and_without_background(tmp_path, monkeypatch):
     result = BackgroundProcess.result
     monkeypatch.setattr(BackgroundProcess, "result", lambda self: answered.append(result(self)) or answered[-1])
     with_bg = _run(tmp_path, "with", monkeypatch, {"ICEPD_BACKGROUND": "1"})
-    if background.usable_cores() >= 2:  # drawn by the background process
+    if process.usable_cores() >= 2:  # drawn by the background process
         drawn = [a for a in answered if isinstance(a, list)]  # (another answer: a kernel warm-up's)
         assert len(drawn) == 1 and sorted(Path(p).name for p in drawn[0]) == PNGS
     without = _run(tmp_path, "without", monkeypatch, {"ICEPD_BACKGROUND": "0"})
@@ -89,18 +90,18 @@ def test_job_dying_midway_falls_back(tmp_path, monkeypatch):
 
 
 def test_plotting_modules_do_not_import_numba():
-    code = ("import sys, icepd.plot, icepd.plot_contact, icepd.plot_strength, icepd.background; "
-            "background = sys.modules['icepd.background']; background._prepare(); "
+    code = ("import sys, icepd.figures.run, icepd.figures.contact, icepd.figures.strength, icepd.driver.background; "
+            "background = sys.modules['icepd.driver.background']; background._prepare(); "
             "print('numba' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
 
 
 def test_disabled_by_environment(monkeypatch):
-    monkeypatch.setenv(background.ENV_SWITCH, "0")
+    monkeypatch.setenv(process.ENV_SWITCH, "0")
     assert BackgroundProcess.start() is None
-    monkeypatch.setenv(background.ENV_SWITCH, "1")
-    monkeypatch.setattr(background, "usable_cores", lambda: 1)
+    monkeypatch.setenv(process.ENV_SWITCH, "1")
+    monkeypatch.setattr(process, "usable_cores", lambda: 1)
     assert BackgroundProcess.start() is None
 
 
@@ -109,12 +110,12 @@ def test_frames_round_trip():
 
     buf = io.BytesIO()
     payload = {"x": np.arange(5.0), "s": "ü\n\"q\""}
-    background._write_frame(buf, payload)
+    process._write_frame(buf, payload)
     buf.seek(0)
-    back = background._read_frame(buf)
+    back = process._read_frame(buf)
     assert back["s"] == payload["s"] and np.array_equal(back["x"], payload["x"])
     with pytest.raises(EOFError):
-        background._read_frame(io.BytesIO(b"\x00\x00"))
+        process._read_frame(io.BytesIO(b"\x00\x00"))
 
 
 def test_jobs_answered_in_order_and_start_background(tmp_path):
@@ -134,7 +135,7 @@ def test_jobs_answered_in_order_and_start_background(tmp_path):
 
     root = Path(__file__).resolve().parents[1]
     assert background.start_background(icepd.load_case(root / "cases" / "uniaxial.toml"), figures=False) is None
-    from icepd.solvers.warm_up import needs_warm_up, start_warm_up
+    from icepd.driver.warm_up import needs_warm_up, start_warm_up
 
     case = icepd.load_case(root / "cases" / "fracture.toml", ["grid.nx=20", "grid.ny=20"])
     dynamic = background.start_background(case, figures=False)
@@ -156,7 +157,7 @@ def test_hung_process_is_not_waited_for(monkeypatch):
                                               stdin=subprocess.PIPE, stdout=subprocess.PIPE, bufsize=0))
     t0 = time.perf_counter()
     assert proc.wait_ready(timeout=0.3) is False
-    monkeypatch.setattr(background, "JOB_TIMEOUT", 0.3)
+    monkeypatch.setattr(process, "JOB_TIMEOUT", 0.3)
     assert proc.submit("figures", {}, "nowhere", 1.0, 1.0, "")
     with pytest.raises(BackgroundError, match="did not answer|never became ready"):
         proc.result()

@@ -141,7 +141,7 @@ def test_memory_refusal_gives_the_estimate(tmp_path, capsys):
 
 def test_memory_estimate_matches_the_model(tmp_path):
     from icepd.case import load_case
-    from icepd.memory import case_memory_bytes
+    from icepd.model.memory import case_memory_bytes
     from icepd.model import build_model
 
     case = load_case(write(tmp_path, TINY))

@@ -146,7 +146,7 @@ def test_info_json_and_setup_plot(tmp_path, capsys):
 
 
 def test_failed_run_leaves_no_complete_looking_directory(tmp_path, monkeypatch):
-    import icepd.io as io
+    import icepd.output.run_dir as io
 
     def boom(*args, **kwargs):
         raise RuntimeError("disk full")

@@ -15,10 +15,11 @@ import numpy as np
 import pytest
 
 import icepd
-from icepd import checkpoint
-from icepd.case_files import dump_toml
+from icepd.driver.resume import for_run
+from icepd.solvers import checkpoint
+from icepd.case import dump_toml
 from icepd.cli import main
-from icepd.runner import run
+from icepd.driver.runner import run
 
 ROOT = Path(__file__).resolve().parents[1]
 FRACTURE = ROOT / "cases" / "fracture.toml"
@@ -150,7 +151,7 @@ def test_participants_are_named_by_class():
 
 def test_periodic_checkpoints_by_steps_and_seconds(tmp_path):
     case = small_case("solver.checkpoint_every=100")
-    ckpt = checkpoint.for_run(tmp_path / "r", case)
+    ckpt = for_run(tmp_path / "r", case)
     assert [s for s in range(1, 400) if ckpt.due(s)] == [100, 200, 300]
     timed = checkpoint.Checkpointer(tmp_path / "x.h5", seconds=0.05)
     assert not timed.due(1)
@@ -201,7 +202,7 @@ def test_overwrite_starts_over_a_stopped_run(tmp_path, capsys):
 
 def test_resume_from_another_directory_with_a_grains_file(tmp_path, monkeypatch):
     """A case whose grains come from a CSV named relative to it resumes from any working directory."""
-    from icepd.grains import save_grains_csv
+    from icepd.model.grains import save_grains_csv
     from icepd.model import build_model
 
     (tmp_path / "a").mkdir()
@@ -227,7 +228,7 @@ def test_static_runs_refuse_checkpoint_keys():
 
 def test_sweep_run_resumes_from_checkpoint(tmp_path):
     """A sweep's run directory with a checkpoint and no summary.json continues from it."""
-    from icepd.sweep import run_one
+    from icepd.studies.sweep import run_one
 
     overrides = [*SMALL, "material.gbc=0.5"]
     run_dir = tmp_path / "runs" / "gbc-0.5"

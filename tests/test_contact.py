@@ -10,11 +10,12 @@ import pytest
 from conftest import make_case
 from icepd.case import CaseError, case_from_dict
 from icepd.cli import main
-from icepd.contact import dominant_frequency
+from icepd.analysis.contact import dominant_frequency
 from icepd.kernels.contact import ROW_FIELDS, contact_forces
 from icepd.model import build_model
-from icepd.rigid import CIRCLE, indenters_of
-from icepd.runner import energy_balance_error, run
+from icepd.model.rigid import CIRCLE, indenters_of
+from icepd.analysis.metrics import energy_balance_error
+from icepd.driver.runner import run
 
 E = 9.584e9
 RHO = 917.0
@@ -317,7 +318,7 @@ def test_coulomb_friction_bounds_the_tangential_impulse():
 def test_contact_run_resumes_bit_for_bit(tmp_path):
     import signal
 
-    from icepd import checkpoint
+    from icepd.solvers import checkpoint
     from test_checkpoint import assert_same_results, signal_at
 
     data = copy.deepcopy(CRUSH)
@@ -372,7 +373,7 @@ def test_ice_ice_contact_pushes_the_unbonded_half(self_contact):
 
 def test_animate_and_figures_cli(tmp_path):
     path = tmp_path / "impact.toml"
-    from icepd.case_files import dump_toml
+    from icepd.case import dump_toml
 
     data = copy.deepcopy(IMPACT)
     data["solver"].update(steps=200, snapshot_every=50)

@@ -7,7 +7,7 @@ import pytest
 
 import icepd
 from conftest import assert_matches_table_float, fig16_row
-from icepd.metrics import SPEED_WINDOW_HORIZONS, coalescence_jumps, crack_speed_measures, rayleigh_speed
+from icepd.analysis.metrics import SPEED_WINDOW_HORIZONS, coalescence_jumps, crack_speed_measures, rayleigh_speed
 
 C_R = rayleigh_speed(9.584e9, 917.0)
 HORIZON = 3.015 * 15e-3 / 200  # the fracture case at N = 200

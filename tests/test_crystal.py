@@ -9,9 +9,8 @@ import math
 import numpy as np
 import pytest
 
-from icepd import material
-from icepd.bonds import (KIND_GRAIN_BOUNDARY, KIND_TYPE1, KIND_TYPE2, direction_index, lattice_directions,
-                         neighbour_values)
+from icepd.core import material
+from icepd.model.bonds import KIND_GRAIN_BOUNDARY, KIND_TYPE1, KIND_TYPE2, direction_index, lattice_directions, neighbour_values
 from icepd.case import case_from_dict
 from icepd.model import build_model
 from icepd.solvers import ForceField

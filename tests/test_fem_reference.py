@@ -9,15 +9,8 @@ import pytest
 
 pytest.importorskip("skfem")
 
-from icepd.fem import FemSolution, refinement_change, solve_plate  # noqa: E402
-from icepd.material import (  # noqa: E402
-    ICE_Q11,
-    ICE_Q12,
-    ICE_Q22,
-    ICE_Q66,
-    reduced_stiffness,
-    rotated_stiffness,
-)
+from icepd.analysis.fem import FemSolution, refinement_change, solve_plate  # noqa: E402
+from icepd.core.material import ICE_Q11, ICE_Q12, ICE_Q22, ICE_Q66, reduced_stiffness, rotated_stiffness
 
 L = 1.2e-3  # m
 P = 600e6  # Pa

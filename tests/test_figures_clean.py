@@ -7,7 +7,7 @@ import pytest
 
 import icepd
 from icepd.case import case_from_dict
-from icepd.plot import plot_run_dir
+from icepd.figures.run import plot_run_dir
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -11,11 +11,12 @@ import numpy as np
 import pytest
 
 import icepd
-from icepd import crystal_fit, material
-from icepd.bonds import KIND_GRAIN_BOUNDARY, KIND_TYPE1, direction_index, lattice_directions
+from icepd.model import crystal_fit
+from icepd.core import material
+from icepd.model.bonds import KIND_GRAIN_BOUNDARY, KIND_TYPE1, direction_index, lattice_directions
 from icepd.case import CaseError, case_from_dict
 from icepd.model import build_model
-from icepd.runner import info
+from icepd.driver.runner import info
 
 import test_crystal
 from conftest import assert_matches_table_float, fig16_row
@@ -161,7 +162,7 @@ def test_harmonic_rule_reduces_to_eqs_14_17_for_the_paper_law():
 
 def crossing_bonds(model, k):
     """Mask (NY, NX) of nodes whose offset-k bond goes from grain 0 to grain 1."""
-    from icepd.bonds import neighbour_values
+    from icepd.model.bonds import neighbour_values
 
     g_j = neighbour_values(model.lattice, model.grain, fill=-1)[k]
     return (model.grain == 0) & (g_j == 1) & (model.bonds.code[k] != 0)
@@ -261,7 +262,7 @@ def test_validate_reports_both_laws_against_real_ice():
     the paper law (measured 9.8 % / 6.4 % against 51.9 % / 2.6 % in u_x / u_y), and the represented
     material's own gap (the Cauchy relation) is the FEM floor measured in docs/validation.md (4.6 % in u_x)."""
     pytest.importorskip("skfem")
-    from icepd.validate import validate
+    from icepd.studies.validate import validate
 
     root = Path(__file__).resolve().parents[1]
     case_ = icepd.load_case(root / "cases" / "single_grain.toml",
@@ -323,7 +324,7 @@ def test_issue_targets_against_real_ice_at_paper_resolution(name, overrides, tar
     """Issue 11's targets for the fitted law against the real-ice FEM (linear, 200 x 200); the paper law on
     the same plate is farther off (measured 52.0 % and 8.7 % in u_x). Full table: docs/validation.md."""
     pytest.importorskip("skfem")
-    from icepd.validate import validate
+    from icepd.studies.validate import validate
 
     root = Path(__file__).resolve().parents[1]
     case_ = icepd.load_case(root / "cases" / f"{name}.toml", [*overrides, "material.crystal=fitted"])
@@ -335,7 +336,7 @@ def test_issue_targets_against_real_ice_at_paper_resolution(name, overrides, tar
 def test_validate_skips_a_law_that_cannot_take_the_case():
     """Q11 < Q22 is fine for the fitted law, refused by the paper law: the real-ice report says so."""
     pytest.importorskip("skfem")
-    from icepd.validate import validate
+    from icepd.studies.validate import validate
 
     root = Path(__file__).resolve().parents[1]
     case_ = icepd.load_case(root / "cases" / "single_grain.toml",

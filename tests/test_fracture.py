@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 import icepd
-from icepd.bonds import KIND_GRAIN_BOUNDARY
-from icepd.metrics import crack_speeds, rayleigh_speed
+from icepd.model.bonds import KIND_GRAIN_BOUNDARY
+from icepd.analysis.metrics import crack_speeds, rayleigh_speed
 from icepd.model import build_model
 
 FRACTURE = Path(__file__).resolve().parents[1] / "cases" / "fracture.toml"
@@ -84,8 +84,8 @@ def test_rayleigh_speed_and_crack_speed():
 
 def test_grain_boundary_share_counts_cross_grain_bonds():
     model = build_model(fracture_case(40))
-    from icepd.metrics import grain_boundary_share
-    from icepd.bonds import neighbour_values
+    from icepd.analysis.metrics import grain_boundary_share
+    from icepd.model.bonds import neighbour_values
 
     g_j = neighbour_values(model.lattice, model.grain, fill=-1)
     alive = model.bonds.initial_code != 0
@@ -97,7 +97,7 @@ def test_grain_boundary_share_counts_cross_grain_bonds():
 
 def test_broken_by_class_counts_pairs_broken_since_t0():
     """The compiled census agrees with NumPy masks; pre-crack bonds are not counted."""
-    from icepd.metrics import broken_by_class
+    from icepd.analysis.metrics import broken_by_class
 
     model = build_model(fracture_case(40))
     b = model.bonds

@@ -1,4 +1,4 @@
-"""Tests for icepd.grains: geometric Voronoi polycrystals."""
+"""Tests for icepd.model.grains: geometric Voronoi polycrystals."""
 
 from __future__ import annotations
 
@@ -8,14 +8,7 @@ import os
 import numpy as np
 import pytest
 
-from icepd.grains import (
-    Polycrystal,
-    load_grains_csv,
-    make_polycrystal,
-    polycrystal_from_arrays,
-    save_grains_csv,
-    single_grain,
-)
+from icepd.model.grains import Polycrystal, load_grains_csv, make_polycrystal, polycrystal_from_arrays, save_grains_csv, single_grain
 
 PI = math.pi
 

@@ -6,7 +6,7 @@ import time
 import numba
 import numpy as np
 
-from icepd.jit_time import compiled_kernels, jit_seconds, start_recording
+from icepd.kernels.jit_time import compiled_kernels, jit_seconds, start_recording
 
 
 def test_a_compile_inside_the_window_is_counted_once():

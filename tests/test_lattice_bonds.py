@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from icepd.bonds import damage, precrack_cuts
-from icepd.lattice import Stencil, make_lattice
+from icepd.model.bonds import damage, precrack_cuts
+from icepd.model.lattice import Stencil, make_lattice
 
 
 def lattice(n=12, layers=None, horizon_factor=3.015, lx=1.0):
@@ -108,7 +108,7 @@ def test_precrack_through_a_node_column_counts_the_column_on_the_positive_side()
 
 def test_damage_hand_cases():
     lat = lattice(10)
-    from icepd.bonds import BondLaw, build_bonds
+    from icepd.model.bonds import BondLaw, build_bonds
 
     law = BondLaw(c1=1.0, s0_interior=1.0, s0_grain_boundary=1.0)
     bonds = build_bonds(lat, law)
@@ -135,7 +135,7 @@ def test_damage_hand_cases():
 
 def test_compress_numbers_classes_in_lexicographic_order_like_unique():
     """Codes index the sorted distinct (c, s0, kind) rows, as np.unique(axis=0) would number them."""
-    from icepd.bonds import KIND_NONE, compress
+    from icepd.model.bonds import KIND_NONE, compress
 
     rng = np.random.default_rng(3)
     shape = (6, 9, 11)

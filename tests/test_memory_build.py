@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 import icepd
-from icepd import bonds as bondlib
+from icepd.model import bonds as bondlib
 from icepd.model import build_model
 
 ROOT = Path(__file__).resolve().parents[1]

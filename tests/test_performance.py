@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from conftest import PULLED, UNIAXIAL, make_case
-from icepd.bonds import damage
+from icepd.model.bonds import damage
 from icepd.case import case_from_dict, load_case
 from icepd.cli import main
 from icepd.kernels import dispatch, numba_threads
@@ -333,7 +333,7 @@ def test_fused_adr_sweep_equals_separate_passes(linear, monkeypatch):
     """One sweep per ADR iteration (update, forces, measure) gives the separate passes' result bit for bit."""
     import icepd.solvers.adr as adr
 
-    from icepd.bench import with_traction
+    from icepd.studies.bench import with_traction
 
     loaded = with_traction(fracture_model(30))
     runs = []

@@ -11,7 +11,7 @@ import pytest
 from icepd.case import CaseError, case_from_dict, load_case
 from icepd.cli import main as cli_main
 from icepd.model import build_model
-from icepd.runner import run
+from icepd.driver.runner import run
 
 CASES = Path(__file__).resolve().parents[1] / "cases"
 E, GC = 9.584e9, 2.6182
@@ -80,7 +80,7 @@ def test_peak_force_does_not_depend_on_the_load_step():
 def test_equilibrium_energy_and_bond_state():
     """Reactions balance (no body force), the work is the area under the curve, W >= U + D, and the
     model's bond state holds the broken bonds (damage and metrics see them)."""
-    from icepd.metrics import broken_by_class
+    from icepd.analysis.metrics import broken_by_class
 
     case = center_crack(30, "solver.load_steps=20")
     result = run(case)
@@ -263,7 +263,7 @@ def test_every_step_ends_without_an_overstretched_bond(cascade):
 
 def test_solve_cap_stops_the_run_with_a_message():
     """solver.max_solves caps the solves of one load step: the run stops there and says why."""
-    from icepd.solvers.quasistatic import report_lines
+    from icepd.cli import report_lines
 
     result = run(center_crack(30, "solver.max_solves=2"))
     s = result.summary

@@ -12,10 +12,10 @@ import math
 import numpy as np
 import pytest
 
-from icepd.bonds import damage, neighbour_values
+from icepd.model.bonds import damage, neighbour_values
 from icepd.case import CaseError, case_from_dict
-from icepd.geometry import Circle, Polygon, polygon_self_intersection, rectangle
-from icepd.lattice import make_lattice
+from icepd.core.geometry import Circle, Polygon, polygon_self_intersection, rectangle
+from icepd.model.lattice import make_lattice
 from icepd.model import build_model
 
 L = 1.0e-3  # plate side (m)
@@ -421,7 +421,7 @@ def test_edge_whose_layers_are_all_cut_away_is_an_error():
 
 
 def test_clip_outside_keeps_exactly_the_parts_outside():
-    from icepd.geometry import clip_outside
+    from icepd.core.geometry import clip_outside
 
     rng = np.random.default_rng(1)
     segs = rng.uniform(0, L, (200, 2, 2))
@@ -437,8 +437,8 @@ def test_clip_outside_keeps_exactly_the_parts_outside():
 
 def test_setup_and_run_figures_with_holes_and_grains(tmp_path):
     pytest.importorskip("matplotlib")
-    from icepd.plot import plot_run_dir, plot_setup
-    from icepd.runner import run
+    from icepd.figures.run import plot_run_dir, plot_setup
+    from icepd.driver.runner import run
 
     bcs = [{"type": "fixed", "region": {"disc": [0.1 * L, 0.0, 0.1 * L]}, "components": ["x", "y"], "name": "support"},
            {"type": "fixed", "region": {"disc": [0.9 * L, 0.0, 0.1 * L]}, "components": ["y"]},
@@ -455,14 +455,14 @@ def test_setup_and_run_figures_with_holes_and_grains(tmp_path):
 
 
 def test_fem_validation_refuses_cutouts():
-    from icepd.validate import check_case
+    from icepd.studies.validate import check_case
 
     with pytest.raises(CaseError, match=r"^cutout: validation against FEM"):
         check_case(case_with(cutout=[CIRCLE]))
 
 
 def test_dynamic_run_with_a_driven_region_records_its_reaction():
-    from icepd.runner import run
+    from icepd.driver.runner import run
 
     bcs = [{"type": "fixed", "edge": "bottom", "components": ["x", "y"]},
            {"type": "velocity", "region": {"box": [0.3 * L, 0.7 * L, 0.9 * L, L]}, "component": "y", "value": 0.5,

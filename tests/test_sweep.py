@@ -7,7 +7,7 @@ import pytest
 
 from icepd.case import CaseError
 from icepd.cli import main
-from icepd.sweep import load_sweep, run_sweep
+from icepd.studies.sweep import load_sweep, run_sweep
 
 CASE = Path(__file__).resolve().parents[1] / "cases" / "fracture.toml"
 

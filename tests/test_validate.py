@@ -20,7 +20,7 @@ pytest.importorskip("skfem")
 import icepd  # noqa: E402
 from icepd.case import CaseError  # noqa: E402
 from icepd.cli import main  # noqa: E402
-from icepd.validate import check_case, fem_stiffness, validate  # noqa: E402
+from icepd.studies.validate import check_case, fem_stiffness, validate  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 CASES = ROOT / "cases"
@@ -86,7 +86,7 @@ def test_fem_material_is_the_snapped_pd_material():
     grains = model.grain[model.lattice.real]
     # one stiffness per grain, rotated by the snapped angle; Q66 = Q12
     k = model.constants
-    from icepd.material import reduced_stiffness, rotated_stiffness
+    from icepd.core.material import reduced_stiffness, rotated_stiffness
 
     for g in np.unique(grains)[:10]:
         expected = rotated_stiffness(reduced_stiffness(k["q11"], k["q22"], k["q12"], k["q12"]),
@@ -156,7 +156,8 @@ def test_cauchy_born_newton_reproduces_geometric_nonlinearity():
     """Coarse single grain: the Cauchy-Born FEM converges quadratically (4 Newton steps) and
     differs from the linear FEM by the geometric nonlinearity (measured u_x 12.6 %, u_y 2.3 %)."""
     from icepd.model import build_model
-    from icepd.validate import _solve_fem, field_errors, solve_cauchy_born
+    from icepd.studies.validate import _solve_fem, field_errors
+    from icepd.analysis.cauchy_born import solve_cauchy_born
 
     case = load("single_grain", "grid.nx=30", "grid.ny=30", "solver.kinematics=nonlinear")
     model = build_model(case)
@@ -183,7 +184,7 @@ def test_cauchy_born_newton_reproduces_geometric_nonlinearity():
 #: target; that is geometric nonlinearity, not a PD error: the gap grows with the
 #: load (u_x 1.55 % at 6 MPa, 1.95 % at 60, 7.07 % at 300, 12.36 % at 600 MPa) and a
 #: geometrically nonlinear FEM of the same lattice material (Cauchy-Born,
-#: :func:`icepd.validate.solve_cauchy_born`) agrees with nonlinear PD to about 1 %
+#: :func:`icepd.analysis.cauchy_born.solve_cauchy_born`) agrees with nonlinear PD to about 1 %
 #: (docs/validation.md).  So the nonlinear single grain asserts the measured value.
 PAPER = {
     ("single_grain", "linear"): (0.08, 0.03),

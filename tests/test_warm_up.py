@@ -1,4 +1,4 @@
-"""The split cold compile (icepd.solvers.warm_up): a warm-up in one process leaves only the
+"""The split cold compile (icepd.driver.warm_up): a warm-up in one process leaves only the
 force kernel to compile in the run's process, for the run's exact argument types."""
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ import pytest
 import icepd
 from icepd.model import build_model
 from icepd.solvers.explicit import solve_dynamic
-from icepd.solvers.warm_up import ZeroForceField, needs_warm_up, run_kernels
+from icepd.driver.warm_up import ZeroForceField, needs_warm_up, run_kernels
 
 ROOT = Path(__file__).resolve().parents[1]
 SMALL = ["grid.nx=30", "grid.ny=30", "solver.steps=20"]
@@ -22,9 +22,9 @@ SMALL = ["grid.nx=30", "grid.ny=30", "solver.steps=20"]
 RUN_SIDE = """
 import sys, time
 import icepd
-from icepd.jit_time import compiled_kernels, start_recording
+from icepd.kernels.jit_time import compiled_kernels, start_recording
 from icepd.model import build_model
-from icepd.solvers.warm_up import compile_force_kernel
+from icepd.driver.warm_up import compile_force_kernel
 start_recording()
 case = icepd.load_case(sys.argv[1], sys.argv[2:])
 t0 = time.perf_counter()
@@ -41,7 +41,7 @@ print(compiled_kernels(t0, t1), compiled_kernels(t1, t2), compiled_kernels(t2))
 def test_warm_up_leaves_only_the_force_kernel(tmp_path, extra):
     env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"))
     args = [str(ROOT / "cases" / "fracture.toml"), *SMALL, *extra]
-    warm = subprocess.run([sys.executable, "-c", "import sys, icepd; from icepd.solvers.warm_up import warm_up; "
+    warm = subprocess.run([sys.executable, "-c", "import sys, icepd; from icepd.driver.warm_up import warm_up; "
                            "print(warm_up(icepd.load_case(sys.argv[1], sys.argv[2:])))", *args],
                           env=env, capture_output=True, text=True, check=True)
     assert "compiled" in warm.stdout

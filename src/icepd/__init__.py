@@ -7,27 +7,29 @@ Quick use::
     result = icepd.run(case, out="runs/uniaxial")
     result.u        # (N, 2) displacements (m)
 
-The names below are imported on first use (PEP 562), so ``import icepd.plot``
-or ``icepd --help`` does not load numba and the kernels (0.4 s): the figure
-process of :mod:`icepd.background` imports the plotting modules only.
+The pipeline, one package per stage, each importing only from those above it
+in this list (the import-linter contract in ``pyproject.toml`` keeps it so):
+
+- :mod:`icepd.kernels` (numba kernels) and :mod:`icepd.core` (pure geometry and material laws);
+- :mod:`icepd.case`: a TOML case file to a validated, frozen :class:`Case`;
+- :mod:`icepd.model`: a case to a :class:`~icepd.model.Model` (lattice, grains, bonds, loads, contact);
+- :mod:`icepd.solvers` (explicit dynamics, ADR statics, quasi-static fracture), :mod:`icepd.analysis`
+  (fracture and load measures, FEM references) and :mod:`icepd.output` (results, run directories);
+- :mod:`icepd.figures`: pictures and animations from a result or a run directory;
+- :mod:`icepd.driver`: a run end to end (:func:`run`, :func:`info`), resuming, the background process;
+- :mod:`icepd.studies`: sweeps on Dask, validation against FEM, benchmarks;
+- :mod:`icepd.cli`: the ``icepd`` command.
+
+The names below are imported on first use (PEP 562), so ``icepd --help`` or
+the figure process does not load numba and the kernels (0.4 s).
 """
+
+from icepd.core.lazy import lazy_face
 
 __version__ = "0.1.0"
 
 __all__ = ["Case", "CaseError", "load_case", "run", "info", "__version__"]
 
-_LAZY = {"Case": ".case", "CaseError": ".case", "load_case": ".case", "run": ".runner", "info": ".runner"}
-
-
-def __getattr__(name: str):
-    if name in _LAZY:
-        from importlib import import_module
-
-        value = getattr(import_module(_LAZY[name], __name__), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module 'icepd' has no attribute {name!r}")
-
-
-def __dir__():
-    return sorted(set(globals()) | set(__all__))
+__getattr__, __dir__ = lazy_face(__name__, {"Case": "icepd.case", "CaseError": "icepd.case",
+                                            "load_case": "icepd.case", "run": "icepd.driver.runner",
+                                            "info": "icepd.driver.runner"})

@@ -81,13 +81,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _version() -> str:
-    from . import __version__
+    from icepd import __version__
 
     return __version__
 
 
 def _load(args):
-    from .case import load_case
+    from icepd.case import load_case
 
     return load_case(args.case, args.overrides)
 
@@ -97,12 +97,12 @@ def _announce_compile(quiet: bool, case) -> None:
     if quiet:
         return
     if case.solver.kind == "dynamic" and not case.indenter:
-        from .kernels.cache import has_current_entry
-        from .solvers.warm_up import run_kernels
+        from icepd.kernels.cache import has_current_entry
+        from icepd.driver.warm_up import run_kernels
 
         cold = not all(has_current_entry(k) for k in run_kernels(case))
     else:
-        from .kernels.cache import kernels_cached
+        from icepd.kernels.cache import kernels_cached
 
         cold = not kernels_cached()
     if cold:
@@ -110,15 +110,16 @@ def _announce_compile(quiet: bool, case) -> None:
 
 
 def cmd_run(args) -> int:
-    from . import checkpoint
-    from .background import start_background
-    from .case import CaseError
+    from icepd.driver.background import start_background
+    from icepd.driver.resume import resume_case
+    from icepd.solvers import checkpoint
+    from icepd.case import CaseError
 
     if args.resume:
         out = Path(args.resume)
         if args.out and Path(args.out) != out:
             raise CaseError(f"--out {args.out}: --resume continues the run directory it names ({out}); leave out --out")
-        case = checkpoint.resume_case(out, args.case, args.overrides)
+        case = resume_case(out, args.case, args.overrides)
     elif args.case is None:
         raise CaseError("case: a case file is required (or --resume RUN_DIR to continue a stopped run)")
     else:
@@ -127,10 +128,10 @@ def cmd_run(args) -> int:
         _refuse_stopped_run(out, getattr(args, "overwrite", False))
         check_out_dir(out, args.overwrite)
     args.background = start_background(case, figures=case.output.figures and not args.no_figures)
-    from .model import build_model
-    from .runner import run
-    from .solvers.explicit import check_time_step
-    from .solvers.warm_up import start_warm_up
+    from icepd.model import build_model
+    from icepd.driver.runner import run
+    from icepd.solvers.explicit import check_time_step
+    from icepd.driver.warm_up import start_warm_up
 
     start_warm_up(case, args.background)  # a cold cache: the node kernels compile there meanwhile
     model = build_model(case)
@@ -152,8 +153,6 @@ def cmd_run(args) -> int:
         state = "converged" if s["converged"] else "NOT converged"
         print(f"  ADR {state} in {s['iterations']} iterations, residual {s['residual']:.2e}")
     elif s["kind"] == "quasistatic":
-        from .solvers.quasistatic import report_lines
-
         for line in report_lines(s):
             print(f"  {line}")
     else:
@@ -190,7 +189,7 @@ def _print_crack_speeds(s: dict) -> None:
 
 def default_out(name: str, suffix: str = "") -> Path:
     """``runs/NAME``: the run directory when no ``--out`` is given; NAME must be a plain name."""
-    from .case import CaseError
+    from icepd.case import CaseError
 
     if not name or name in (".", "..") or any(c in name for c in "/\\\0"):
         raise CaseError(f"name: {name!r} cannot name the run directory runs/NAME (no /, \\ or ..); "
@@ -202,7 +201,7 @@ def check_figure_path(path: Path, flag: str) -> None:
     """:class:`CaseError` unless a figure can be written to ``path`` (format, folder)."""
     from matplotlib.backend_bases import FigureCanvasBase
 
-    from .case import CaseError
+    from icepd.case import CaseError
 
     formats = FigureCanvasBase.get_supported_filetypes()
     if path.suffix.lstrip(".").lower() not in formats:
@@ -220,7 +219,7 @@ def check_out_dir(out: Path, overwrite: bool, flag: str = "--out") -> None:
     one is complete); a file in the way or an unwritable parent is refused."""
     import os
 
-    from .case import CaseError
+    from icepd.case import CaseError
 
     out = Path(out)
     if out.exists() or out.is_symlink():
@@ -246,8 +245,8 @@ def check_out_dir(out: Path, overwrite: bool, flag: str = "--out") -> None:
 def _refuse_stopped_run(out: Path, overwrite: bool) -> None:
     """A fresh run into ``out`` whose stopped run has a checkpoint: refused unless ``overwrite``
     (then the checkpoint is dropped)."""
-    from . import checkpoint
-    from .case import CaseError
+    from icepd.solvers import checkpoint
+    from icepd.case import CaseError
 
     if not checkpoint.has_checkpoint(out):
         return
@@ -264,8 +263,8 @@ def _refuse_stopped_run(out: Path, overwrite: bool) -> None:
 
 
 def cmd_info(args) -> int:
-    from .model import build_model
-    from .runner import info
+    from icepd.model import build_model
+    from icepd.driver.runner import info
 
     case = _load(args)
     if args.plot:
@@ -273,7 +272,7 @@ def cmd_info(args) -> int:
     model = build_model(case)
     data = info(case, model)
     if args.plot:
-        from .plot import plot_setup
+        from icepd.figures.run import plot_setup
 
         data["plot"] = str(plot_setup(model, Path(args.plot)))
     if args.json:
@@ -289,7 +288,7 @@ def cmd_info(args) -> int:
 
 
 def cmd_animate(args) -> int:
-    from .animate import AnimateError, animate_run
+    from icepd.figures.animate import AnimateError, animate_run
 
     try:
         out = animate_run(Path(args.run_dir), Path(args.out) if args.out else None, fps=max(1, args.fps),
@@ -304,9 +303,9 @@ def cmd_animate(args) -> int:
 
 
 def cmd_plot(args) -> int:
-    from .plot import plot_run_dir
+    from icepd.figures.run import plot_run_dir
 
-    from .case import CaseError
+    from icepd.case import CaseError
 
     run_dir = Path(args.run_dir)
     if not (run_dir / "result.h5").is_file():
@@ -324,7 +323,7 @@ def cmd_plot(args) -> int:
 
 
 def cmd_validate(args) -> int:
-    from .validate import validate
+    from icepd.studies.validate import validate
 
     case = _load(args)
     out = Path(args.out) if args.out else default_out(case.name, "-validation")
@@ -343,9 +342,9 @@ def cmd_validate(args) -> int:
 
 
 def cmd_sweep(args) -> int:
-    from .sweep import check_runs, load_sweep, run_sweep
+    from icepd.studies.sweep import check_runs, load_sweep, run_sweep
 
-    from .case import CaseError
+    from icepd.case import CaseError
 
     if args.workers is not None and args.workers < 1:
         raise CaseError(f"--workers: must be >= 1, got {args.workers}")
@@ -359,10 +358,10 @@ def cmd_sweep(args) -> int:
 
 
 def cmd_bench(args) -> int:
-    from .bench import main as bench_main
+    from icepd.studies.bench import main as bench_main
 
     if args.quasistatic:
-        from .bench import quasistatic_main
+        from icepd.studies.bench import quasistatic_main
 
         return quasistatic_main(quick=args.quick, as_json=args.json, sizes=args.sizes, cascade=args.cascade)
     return bench_main(quick=args.quick, as_json=args.json, sizes=args.sizes)
@@ -379,7 +378,7 @@ def main(argv=None) -> int:
     except SystemExit as exc:  # argparse printed the usage and the error (status 2), or --help (0)
         return exc.code if isinstance(exc.code, int) else EXIT_BAD_INPUT
     args.background = None  # icepd run may start one (cmd_run); closed here whatever happens
-    from .case import CaseError
+    from icepd.case import CaseError
 
     try:
         return COMMANDS[args.command](args)
@@ -438,3 +437,28 @@ def console() -> None:
 
 if __name__ == "__main__":
     console()
+
+
+def report_lines(s: dict) -> list[str]:
+    """The command line's lines for a quasi-static summary ``s``."""
+    lines = [f"{s['steps_done']} of {s['load_steps']} load steps to {s['final_displacement']:.4g} m on "
+             f"'{s['control_condition']}' ({s['control_component']}); {s['solves']} solves "
+             f"({s['solves_per_step']:.1f} per step), {s['cg_iterations']} CG iterations, "
+             f"{s['factorisations']} factorisations"]
+    if s["peak_force"] is not None:
+        lines.append(f"peak force {s['peak_force']:.5g} N at {s['displacement_at_peak']:.4g} m; "
+                     f"fracture work {s['fracture_work']:.4g} J")
+    if s.get("strength") is not None:
+        lines.append(f"strength ({s['strength_measure'].replace('_', ' ')}): {s['strength'] / 1e6:.4g} MPa")
+    lines.append(f"{s['broken_bonds']} bonds broken (intergranular fraction "
+                 + (f"{s['intergranular_fraction']:.3g})" if s["intergranular_fraction"] is not None else "-)"))
+    if s["unstable_steps"]:
+        steps = ", ".join(str(v) for v in s["unstable_steps"][:10]) + (" ..." if len(s["unstable_steps"]) > 10 else "")
+        lines.append(f"UNSTABLE crack growth (snap-back: bonds broke at a fixed displacement and the force "
+                     f"dropped) in steps {steps}")
+    if s["complete_failure"]:
+        lines.append(f"complete failure in step {s['failure_step']} (force below "
+                     f"{100 * s.get('stop_force_fraction', 0.01):.3g}% of the peak)")
+    if s["stopped"]:
+        lines.append(f"STOPPED: {s['stopped']}")
+    return lines

@@ -1,4 +1,4 @@
-"""Numba kernels: the only compiled code.  Plain arrays in and out.
+"""Stage 0 of the pipeline, the bottom: the numba kernels, the only compiled code.  Plain arrays in and out.
 
 OpenMP worker threads (numba's default threading layer here) spin after each
 parallel region unless told otherwise; on a loaded machine spinning without
@@ -28,7 +28,7 @@ import os
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 os.environ.setdefault("GOMP_SPINCOUNT", "30000")
 
-from .bond_force import bond_forces, gather_forces, pair_forces  # noqa: E402
-from .dispatch import PARALLEL_MIN_BONDS, numba_threads, threads_for  # noqa: E402
+from icepd.kernels.bond_force import bond_forces, gather_forces, pair_forces  # noqa: E402
+from icepd.kernels.dispatch import PARALLEL_MIN_BONDS, numba_threads, threads_for  # noqa: E402
 
 __all__ = ["bond_forces", "gather_forces", "pair_forces", "numba_threads", "threads_for", "PARALLEL_MIN_BONDS"]

@@ -25,9 +25,9 @@ from __future__ import annotations
 
 from numba import prange
 
-from .bond_force import BLOCK, pair_block_linear, pair_block_nonlinear
-from .integrate import _row_totals, adr_measure_row, adr_update_coefficients, adr_update_row
-from .jit import kernel
+from icepd.kernels.bond_force import BLOCK, pair_block_linear, pair_block_nonlinear
+from icepd.kernels.integrate import _row_totals, adr_measure_row, adr_update_coefficients, adr_update_row
+from icepd.kernels.jit import kernel
 
 
 def _adr_sweep(linear: bool):

@@ -32,7 +32,7 @@ Two kernels with the same physics:
     first, then odd blocks.  The block layout does not depend on the number
     of threads, so the result is bit-for-bit the same for any thread count.
     Requires the two stored copies of every bond to have the same code (what
-    :mod:`icepd.bonds` builds); it reads only the half-stencil copies and,
+    :mod:`icepd.model.bonds` builds); it reads only the half-stencil copies and,
     when a bond breaks, zeroes both.  One source serves float64 and float32
     (numba compiles one specialisation per argument type; the few operations
     that differ are chosen by type, see "precision helpers" below), and the
@@ -60,7 +60,7 @@ import numpy as np
 from numba import njit, prange, types
 from numba.extending import overload
 
-from .jit import helper, kernel, loop_body
+from icepd.kernels.jit import helper, kernel, loop_body
 
 #: rows per block of :func:`pair_forces`; must be >= the largest |dj| of the
 #: stencil (3 for delta = 3.015 dx).  Fixed, so results do not depend on the

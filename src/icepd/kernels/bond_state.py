@@ -9,7 +9,7 @@ four times and took 2 s at N = 400).
 
 Fast damage field for observers and snapshots.
 
-At N = 400 :func:`icepd.bonds.damage` builds (K, NY, NX) float64 temporaries
+At N = 400 :func:`icepd.model.bonds.damage` builds (K, NY, NX) float64 temporaries
 and takes ~40-80 ms, as long as 10-15 solver steps, at every history step of
 the fracture observer.  :func:`damage` reads the uint8 codes once, in
 parallel over rows, and gives the same result bit for bit (~4 ms).
@@ -20,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from .jit import kernel, loop_body
+from icepd.kernels.jit import kernel, loop_body
 
 
 @loop_body(_nrt=True)
@@ -48,7 +48,7 @@ def damage_field(code, geometric, weight, out):
 
     ``code`` (K, NY, NX) uint8/uint16, ``geometric`` (K, NY, NX) bool,
     ``weight`` (K,) float64, ``out`` (NY, NX) float64.  Sums run over k in
-    order, as :func:`icepd.bonds.damage` does.
+    order, as :func:`icepd.model.bonds.damage` does.
     """
     for iy in prange(code.shape[1]):
         damage_row(np.int64(iy), code, geometric, weight, out)
@@ -97,7 +97,7 @@ def broken_census(code, initial_code, grain_boundary_class, row_broken, row_brok
 
 
 def damage(lattice, bonds, code: np.ndarray | None = None) -> np.ndarray:
-    """Drop-in for :func:`icepd.bonds.damage` (same arguments, same result)."""
+    """Drop-in for :func:`icepd.model.bonds.damage` (same arguments, same result)."""
     code = bonds.code if code is None else code
     out = np.empty(lattice.shape)
     weight = np.ascontiguousarray(lattice.stencil.weight, dtype=np.float64)

@@ -7,7 +7,7 @@ import os
 
 def compiled_kernels() -> tuple:
     """The numba dispatchers with an on-disk cache."""
-    from .dispatch import all_kernels
+    from icepd.kernels.dispatch import all_kernels
 
     return all_kernels()
 
@@ -22,7 +22,7 @@ def has_current_entry(kernel) -> bool:
     """Whether ``kernel``'s cache index holds an entry compiled from the present kernel sources
     (keys end with :data:`icepd.kernels.jit.SOURCE_DIGEST`; numba drops an index whose source
     file changed)."""
-    from .jit import SOURCE_DIGEST
+    from icepd.kernels.jit import SOURCE_DIGEST
 
     path = index_path(kernel)
     if not path or not os.path.isfile(path):

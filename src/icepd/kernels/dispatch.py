@@ -15,7 +15,7 @@ from contextlib import contextmanager
 import numba
 import numpy as np
 
-from . import adr_fused, bond_force, bond_state, integrate
+from icepd.kernels import adr_fused, bond_force, bond_state, integrate
 
 #: directed bonds below which a problem runs on one thread
 PARALLEL_MIN_BONDS = 120_000

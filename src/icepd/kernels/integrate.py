@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from .jit import kernel, loop_body
+from icepd.kernels.jit import kernel, loop_body
 
 # Row sums may be vectorised (reassociated within a row): a fixed order for a
 # given build, so still reproducible; never changes more than round-off.

@@ -24,13 +24,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..model import Model
-from ..kernels import numba_threads
-from ..kernels.dispatch import ThreadTuner
-from ..kernels.adr_fused import adr_iteration
-from ..kernels.integrate import adr_measure, adr_update
-from .forces import ForceField
-from .progress import progress_bar
+from icepd.model import Model
+from icepd.kernels import numba_threads
+from icepd.kernels.dispatch import ThreadTuner
+from icepd.kernels.adr_fused import adr_iteration
+from icepd.kernels.integrate import adr_measure, adr_update
+from icepd.solvers.forces import ForceField
+from icepd.solvers.progress import progress_bar
 
 SAFETY = 1.2
 #: run each iteration as one sweep (:func:`adr_iteration`); False: the separate passes

@@ -15,16 +15,16 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from ..case import CaseError
-from ..checkpoint import named_participants
-from ..contact import ContactForce
-from ..model import Model
-from ..kernels import numba_threads
-from ..kernels.dispatch import ThreadTuner
-from ..kernels.bond_state import damage
-from ..kernels.integrate import kick_drift, masked_square_sum, sparse_dot
-from .forces import ForceField
-from .progress import progress_bar
+from icepd.case import CaseError
+from icepd.solvers.checkpoint import named_participants
+from icepd.solvers.contact import ContactForce
+from icepd.model import Model
+from icepd.kernels import numba_threads
+from icepd.kernels.dispatch import ThreadTuner
+from icepd.kernels.bond_state import damage
+from icepd.kernels.integrate import kick_drift, masked_square_sum, sparse_dot
+from icepd.solvers.forces import ForceField
+from icepd.solvers.progress import progress_bar
 
 
 class StabilityError(CaseError):
@@ -102,16 +102,16 @@ def solve_dynamic(model: Model, *, dt: float, steps: int, linear: bool = False, 
     :class:`ForceField`); u, v and the energy bookkeeping stay float64, and
     ``state.force`` seen by observers is then float32.
 
-    ``checkpoint`` (an :class:`icepd.checkpoint.Checkpointer`) writes the
+    ``checkpoint`` (an :class:`icepd.solvers.checkpoint.Checkpointer`) writes the
     state after a step when it is due (steps, wall time, or a stop asked for
-    by a signal, which then raises :class:`icepd.checkpoint.Interrupted`), and
+    by a signal, which then raises :class:`icepd.solvers.checkpoint.Interrupted`), and
     with a loaded ``checkpoint.state`` the run continues from it; the result is
     the same bit for bit as without the interruption.  Observers (and any
     other participant) with ``checkpoint_state()`` / ``restore_state(d)`` have
     their state saved and restored with it.
 
     ``force_field`` is the class of the internal force field (a
-    :class:`ForceField` or a subclass; :mod:`icepd.solvers.warm_up` passes one
+    :class:`ForceField` or a subclass; :mod:`icepd.driver.warm_up` passes one
     without bond forces to compile the other kernels of a run).
     """
     check_time_step(model, dt)

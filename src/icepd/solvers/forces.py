@@ -7,11 +7,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..kernels import numba_threads, threads_for
-from ..kernels.buffers import work_array
-from ..kernels.bond_force import BLOCK, gather_forces, half_stencil, pair_forces
-from ..lattice import neighbour_view
-from ..model import Model
+from icepd.kernels import numba_threads, threads_for
+from icepd.kernels.buffers import work_array
+from icepd.kernels.bond_force import BLOCK, gather_forces, half_stencil, pair_forces
+from icepd.model.lattice import neighbour_view
+from icepd.model import Model
 
 PRECISIONS = ("float64", "float32")
 #: a (2, 1, 1) float32 placeholder for the node kernels' ``u_single`` in float64 runs

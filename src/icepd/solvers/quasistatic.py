@@ -48,10 +48,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..bonds import KIND_GRAIN_BOUNDARY, damage
-from ..model import Model
-from .progress import progress_bar
-from .stiffness import LocalRelaxation, StiffnessSolver, bond_list
+from icepd.model.bonds import KIND_GRAIN_BOUNDARY, damage
+from icepd.model import Model
+from icepd.solvers.progress import progress_bar
+from icepd.solvers.stiffness import LocalRelaxation, StiffnessSolver, bond_list
 
 AXIS = {"x": 0, "y": 1}
 #: cascade rounds re-equilibrate the nodes within this many stencil reaches of the broken bonds
@@ -127,31 +127,6 @@ def prescribed_components(model: Model) -> tuple[np.ndarray, np.ndarray]:
     fixed = loads.held | displaced | loads.driven
     values = np.where(displaced & ~loads.held, loads.displacement, 0.0)
     return fixed, values
-
-
-def strength_of(case, peak_force: float | None, control_axis: int | None) -> dict:
-    """The case's strength measure from the peak force (N): ``{"strength": Pa, ...}``.
-
-    ``tension``: peak force over the ligament area ``ligament x thickness``
-    (ligament default: the plate's width across the load direction);
-    ``three_point_bending``: sigma_f = 3 F L / (2 b h^2) with the span L,
-    thickness b and depth h (default ``plate.ly``).
-    """
-    spec = getattr(case, "strength", None)
-    measure = getattr(spec, "measure", "none") if spec is not None else "none"
-    out: dict = {"strength_measure": measure}
-    if measure == "none" or peak_force is None:
-        return out
-    b = case.plate.thickness
-    if measure == "tension":
-        ligament = spec.ligament
-        if ligament is None:
-            ligament = case.plate.lx if control_axis == 1 else case.plate.ly
-        out.update(strength=abs(peak_force) / (ligament * b), ligament=ligament)
-    elif measure == "three_point_bending":
-        depth = spec.depth if spec.depth is not None else case.plate.ly
-        out.update(strength=3.0 * abs(peak_force) * spec.span / (2.0 * b * depth**2), span=spec.span, depth=depth)
-    return out
 
 
 def solve_quasistatic(model: Model, *, load_steps: int = 50, break_band: float = 1e-3, max_solves: int = 20000,
@@ -412,49 +387,3 @@ def solve_quasistatic(model: Model, *, load_steps: int = 50, break_band: float =
     rate = directed * evaluations / wall if wall > 0 else math.nan
     return QuasiStaticResult(u=u_end, history=history, summary=summary, snapshots=snapshots, wall_seconds=wall,
                              bond_updates_per_second=rate)
-
-
-#: fracture measures of :func:`~icepd.metrics.fracture_measures` that a quasi-static summary reports
-FRACTURE_KEYS = ("broken_bonds", "broken_grain_boundary", "broken_interior", "intergranular_fraction",
-                 "gb_bond_share", "intergranular_ratio", "damaged_area_fraction")
-
-
-def run_case(case, model: Model, quiet: bool = True) -> tuple[QuasiStaticResult, dict]:
-    """Solve ``case`` (``solver.kind = 'quasistatic'``) on ``model``: the result and the summary entries
-    (solver counters, peak force, fracture work, strength, fracture measures)."""
-    from ..metrics import fracture_measures
-
-    s = case.solver
-    res = solve_quasistatic(model, load_steps=s.load_steps, break_band=s.break_band, max_solves=s.max_solves,
-                            stop_force_fraction=s.stop_force_fraction, breaking=case.breaking,
-                            snapshot_every=s.snapshot_every, cascade=s.cascade, quiet=quiet)
-    summary = dict(res.summary)
-    summary.update(strength_of(case, summary["peak_force"], "xy".index(summary["control_component"])))
-    measures = fracture_measures(model, res.history)
-    summary.update({k: measures[k] for k in FRACTURE_KEYS})
-    return res, summary
-
-
-def report_lines(s: dict) -> list[str]:
-    """The command line's lines for a quasi-static summary ``s``."""
-    lines = [f"{s['steps_done']} of {s['load_steps']} load steps to {s['final_displacement']:.4g} m on "
-             f"'{s['control_condition']}' ({s['control_component']}); {s['solves']} solves "
-             f"({s['solves_per_step']:.1f} per step), {s['cg_iterations']} CG iterations, "
-             f"{s['factorisations']} factorisations"]
-    if s["peak_force"] is not None:
-        lines.append(f"peak force {s['peak_force']:.5g} N at {s['displacement_at_peak']:.4g} m; "
-                     f"fracture work {s['fracture_work']:.4g} J")
-    if s.get("strength") is not None:
-        lines.append(f"strength ({s['strength_measure'].replace('_', ' ')}): {s['strength'] / 1e6:.4g} MPa")
-    lines.append(f"{s['broken_bonds']} bonds broken (intergranular fraction "
-                 + (f"{s['intergranular_fraction']:.3g})" if s["intergranular_fraction"] is not None else "-)"))
-    if s["unstable_steps"]:
-        steps = ", ".join(str(v) for v in s["unstable_steps"][:10]) + (" ..." if len(s["unstable_steps"]) > 10 else "")
-        lines.append(f"UNSTABLE crack growth (snap-back: bonds broke at a fixed displacement and the force "
-                     f"dropped) in steps {steps}")
-    if s["complete_failure"]:
-        lines.append(f"complete failure in step {s['failure_step']} (force below "
-                     f"{100 * s.get('stop_force_fraction', 0.01):.3g}% of the peak)")
-    if s["stopped"]:
-        lines.append(f"STOPPED: {s['stopped']}")
-    return lines

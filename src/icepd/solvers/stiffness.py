@@ -39,8 +39,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..kernels.bond_force import half_stencil
-from ..lattice import neighbour_view
+from icepd.kernels.bond_force import half_stencil
+from icepd.model.lattice import neighbour_view
 
 #: relative diagonal added to K_ff (see module docstring)
 REGULARIZATION = 1e-10
@@ -70,7 +70,7 @@ class BondList:
         length: (nb,) |xi| (m)
         stiffness: (nb,) k = c w V^2 / |xi| (N/m)
         s0: (nb,) critical stretch (inf: no-fail)
-        kind: (nb,) bond kind (:data:`~icepd.bonds.KIND_NAMES`)
+        kind: (nb,) bond kind (:data:`~icepd.model.bonds.KIND_NAMES`)
         B: (nb, 2 N) CSR matrix of elongations, ``e = B u`` (m)
     """
 
