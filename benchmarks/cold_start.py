@@ -72,9 +72,14 @@ def run_once(cache_dir: Path, out_dir: Path, figures: bool, extra: tuple = (), e
     if proc.returncode != 0:
         raise RuntimeError(f"{' '.join(cmd)} failed ({proc.returncode}):\n{proc.stderr[-2000:]}")
     summary = json.loads((out_dir / "summary.json").read_text())
-    return {"wall_seconds": wall, "cpu_seconds": cpu, "compile_seconds": summary.get("compile_seconds"),
-            "solver_seconds": summary.get("solver_seconds"), "steps": summary.get("steps"),
-            "bond_updates_per_second": summary.get("bond_updates_per_second")}
+    return {
+        "wall_seconds": wall,
+        "cpu_seconds": cpu,
+        "compile_seconds": summary.get("compile_seconds"),
+        "solver_seconds": summary.get("solver_seconds"),
+        "steps": summary.get("steps"),
+        "bond_updates_per_second": summary.get("bond_updates_per_second"),
+    }
 
 
 def measure(warm_repeats: int = 2, rounds: int = 1, say=print, env_extra: dict | None = None) -> dict:
@@ -95,28 +100,39 @@ def measure(warm_repeats: int = 2, rounds: int = 1, say=print, env_extra: dict |
                     rec = run_once(cache, tmp / f"run-{tag}-{r}-{i}", figures, env_extra=env_extra)
                     rec["load_average"] = load
                     runs.append(rec)
-                    say(f"  {tag} {'cold' if i == 0 else 'warm'}: {rec['wall_seconds']:.1f} s wall, "
-                        f"{rec['cpu_seconds']:.1f} s CPU, compile {rec['compile_seconds']} s")
+                    say(
+                        f"  {tag} {'cold' if i == 0 else 'warm'}: {rec['wall_seconds']:.1f} s wall, "
+                        f"{rec['cpu_seconds']:.1f} s CPU, compile {rec['compile_seconds']} s"
+                    )
                 shutil.rmtree(cache, ignore_errors=True)
                 records.setdefault(f"{tag}_cold", []).append(runs[0])
                 records.setdefault(f"{tag}_warm", []).extend(runs[1:])
-    out = {"case": CASE, "command": f"icepd run {CASE}", "rounds": rounds, "warm_repeats": warm_repeats,
-           "environment": dict(env_extra or {}),
-           "cpu_count": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()}
+    out = {
+        "case": CASE,
+        "command": f"icepd run {CASE}",
+        "rounds": rounds,
+        "warm_repeats": warm_repeats,
+        "environment": dict(env_extra or {}),
+        "cpu_count": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count(),
+    }
     for key, recs in records.items():
         out[key] = min(recs, key=lambda x: x["wall_seconds"])
         out[key]["wall_seconds_all"] = [x["wall_seconds"] for x in recs]
         out[key]["cpu_seconds_all"] = [x["cpu_seconds"] for x in recs]
     for tag in ("no_figures", "figures"):
-        out[f"{tag}_compile_cpu_seconds"] = (min(out[f"{tag}_cold"]["cpu_seconds_all"])
-                                             - min(out[f"{tag}_warm"]["cpu_seconds_all"]))
+        out[f"{tag}_compile_cpu_seconds"] = min(out[f"{tag}_cold"]["cpu_seconds_all"]) - min(
+            out[f"{tag}_warm"]["cpu_seconds_all"]
+        )
     return out
 
 
 def table(res: dict) -> str:
-    lines = [f"`icepd run {res['case']}` (200 x 200, 2500 steps), best of {res['rounds']} round(s):", "",
-             "| run | figures | wall (s) | CPU (s) | numba compile/load (s) | solver (s) |",
-             "|---|---|---:|---:|---:|---:|"]
+    lines = [
+        f"`icepd run {res['case']}` (200 x 200, 2500 steps), best of {res['rounds']} round(s):",
+        "",
+        "| run | figures | wall (s) | CPU (s) | numba compile/load (s) | solver (s) |",
+        "|---|---|---:|---:|---:|---:|",
+    ]
     for tag, label in (("no_figures", "no (`--no-figures`)"), ("figures", "yes")):
         for when in ("cold", "warm"):
             r = res[f"{tag}_{when}"]
@@ -124,6 +140,8 @@ def table(res: dict) -> str:
             solver = "-" if r["solver_seconds"] is None else f"{r['solver_seconds']:.1f}"
             lines.append(f"| {when} | {label} | {r['wall_seconds']:.1f} | {r['cpu_seconds']:.1f} | {comp} | {solver} |")
     lines.append("")
-    lines.append(f"compile cost in CPU seconds (cold minus warm): {res['no_figures_compile_cpu_seconds']:.1f} "
-                 f"(no figures), {res['figures_compile_cpu_seconds']:.1f} (figures)")
+    lines.append(
+        f"compile cost in CPU seconds (cold minus warm): {res['no_figures_compile_cpu_seconds']:.1f} "
+        f"(no figures), {res['figures_compile_cpu_seconds']:.1f} (figures)"
+    )
     return "\n".join(lines)

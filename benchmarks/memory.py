@@ -61,13 +61,21 @@ def probe(n: int, steps: int, vtu: bool = True) -> dict:
     """Measure one size in this (fresh) process."""
     sys.path.insert(0, str(ROOT / "src"))
     import icepd
-    from icepd.model import build_model
     from icepd.driver.runner import run
+    from icepd.model import build_model
 
     baseline = _rss()
-    case = icepd.load_case(ROOT / "cases" / "fracture.toml",
-                           [f"grid.nx={n}", f"grid.ny={n}", f"solver.steps={steps}", "solver.history_every=5",
-                            "output.figures=false", f"output.vtu={'true' if vtu else 'false'}"])
+    case = icepd.load_case(
+        ROOT / "cases" / "fracture.toml",
+        [
+            f"grid.nx={n}",
+            f"grid.ny={n}",
+            f"solver.steps={steps}",
+            "solver.history_every=5",
+            "output.figures=false",
+            f"output.vtu={'true' if vtu else 'false'}",
+        ],
+    )
     t0 = time.perf_counter()
     model = build_model(case)
     build_seconds = time.perf_counter() - t0
@@ -80,11 +88,23 @@ def probe(n: int, steps: int, vtu: bool = True) -> dict:
 
     with tempfile.TemporaryDirectory() as tmp:
         run(case, Path(tmp) / "run", model=model, observers=[sampler], figures=False)
-    return {"n": n, "nodes": model.nodes, "grid": list(model.lattice.shape), "bonds": model.bonds.count,
-            "bond_slots": int(model.bonds.code.size), "code_bytes": int(model.bonds.code.itemsize),
-            "steps": steps, "vtu": vtu, "build_seconds": build_seconds, "baseline_bytes": baseline,
-            "build_peak_bytes": build_peak, "after_build_bytes": after_build,
-            "solver_steady_bytes": max(samples), "run_peak_bytes": _peak(), "memory_bytes": model.memory_bytes()}
+    return {
+        "n": n,
+        "nodes": model.nodes,
+        "grid": list(model.lattice.shape),
+        "bonds": model.bonds.count,
+        "bond_slots": int(model.bonds.code.size),
+        "code_bytes": int(model.bonds.code.itemsize),
+        "steps": steps,
+        "vtu": vtu,
+        "build_seconds": build_seconds,
+        "baseline_bytes": baseline,
+        "build_peak_bytes": build_peak,
+        "after_build_bytes": after_build,
+        "solver_steady_bytes": max(samples),
+        "run_peak_bytes": _peak(),
+        "memory_bytes": model.memory_bytes(),
+    }
 
 
 def measure(sizes=SIZES, steps: int = 20, say=print, vtu: bool = True) -> list[dict]:
@@ -92,31 +112,39 @@ def measure(sizes=SIZES, steps: int = 20, say=print, vtu: bool = True) -> list[d
     out = []
     for n in sizes:
         t0 = time.perf_counter()
-        proc = subprocess.run([sys.executable, __file__, "--probe", str(n), "--steps", str(steps)]
-                              + ([] if vtu else ["--no-vtu"]),
-                              capture_output=True, text=True)
+        proc = subprocess.run(
+            [sys.executable, __file__, "--probe", str(n), "--steps", str(steps)] + ([] if vtu else ["--no-vtu"]),
+            capture_output=True,
+            text=True,
+        )
         if proc.returncode != 0:
             raise RuntimeError(f"memory probe N = {n} failed:\n{proc.stderr[-2000:]}")
         rec = json.loads(proc.stdout.strip().splitlines()[-1])
         rec["probe_seconds"] = time.perf_counter() - t0
-        say(f"N = {n}: build {rec['build_seconds']:.2f} s, build peak {rec['build_peak_bytes'] / 1e6:.0f} MB, "
+        say(
+            f"N = {n}: build {rec['build_seconds']:.2f} s, build peak {rec['build_peak_bytes'] / 1e6:.0f} MB, "
             f"solver {rec['solver_steady_bytes'] / 1e6:.0f} MB, run peak {rec['run_peak_bytes'] / 1e6:.0f} MB, "
-            f"predicted {rec['memory_bytes'] / 1e6:.0f} MB")
+            f"predicted {rec['memory_bytes'] / 1e6:.0f} MB"
+        )
         out.append(rec)
     return out
 
 
 def table(recs: list[dict]) -> str:
     """Markdown table of :func:`measure` records."""
-    lines = ["| N | nodes | bonds | build (s) | build s per million nodes | build peak (MB) | solver (MB) "
-             "| build / solver | run peak (MB) | memory_bytes (MB) | prediction error |",
-             "|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    lines = [
+        "| N | nodes | bonds | build (s) | build s per million nodes | build peak (MB) | solver (MB) "
+        "| build / solver | run peak (MB) | memory_bytes (MB) | prediction error |",
+        "|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+    ]
     for r in recs:
         err = r["memory_bytes"] / r["run_peak_bytes"] - 1.0
-        lines.append(f"| {r['n']} | {r['nodes']} | {r['bonds']} | {r['build_seconds']:.2f} | "
-                     f"{r['build_seconds'] / r['nodes'] * 1e6:.2f} | {r['build_peak_bytes'] / 1e6:.0f} | "
-                     f"{r['solver_steady_bytes'] / 1e6:.0f} | {r['build_peak_bytes'] / r['solver_steady_bytes']:.2f} | "
-                     f"{r['run_peak_bytes'] / 1e6:.0f} | {r['memory_bytes'] / 1e6:.0f} | {err * 100:+.1f}% |")
+        lines.append(
+            f"| {r['n']} | {r['nodes']} | {r['bonds']} | {r['build_seconds']:.2f} | "
+            f"{r['build_seconds'] / r['nodes'] * 1e6:.2f} | {r['build_peak_bytes'] / 1e6:.0f} | "
+            f"{r['solver_steady_bytes'] / 1e6:.0f} | {r['build_peak_bytes'] / r['solver_steady_bytes']:.2f} | "
+            f"{r['run_peak_bytes'] / 1e6:.0f} | {r['memory_bytes'] / 1e6:.0f} | {err * 100:+.1f}% |"
+        )
     return "\n".join(lines)
 
 

@@ -56,10 +56,12 @@ def main(sizes):
         t = time.perf_counter()
         solver.solve(alive, rhs, x)
         t_cg = time.perf_counter() - t
-        print(f"{n} x {2 * n}: {solver.n} dofs; ADR 1e-6: {adr.iterations} iterations {t_adr:.2f} s; "
-              f"assembly + factorisation + solve {t_direct:.2f} s; CG re-solve after 20 bonds: "
-              f"{solver.last_iterations} iterations {t_cg:.3f} s; lambda_c direct {lam:.6f}, ADR 1e-6 {lam6:.6f} "
-              f"({lam / lam6 - 1:+.1e}), ADR 1e-8 {lam8:.6f} ({lam / lam8 - 1:+.1e}, {adr8.iterations} iterations)")
+        print(
+            f"{n} x {2 * n}: {solver.n} dofs; ADR 1e-6: {adr.iterations} iterations {t_adr:.2f} s; "
+            f"assembly + factorisation + solve {t_direct:.2f} s; CG re-solve after 20 bonds: "
+            f"{solver.last_iterations} iterations {t_cg:.3f} s; lambda_c direct {lam:.6f}, ADR 1e-6 {lam6:.6f} "
+            f"({lam / lam6 - 1:+.1e}), ADR 1e-8 {lam8:.6f} ({lam / lam8 - 1:+.1e}, {adr8.iterations} iterations)"
+        )
 
 
 if __name__ == "__main__":

@@ -22,9 +22,11 @@ def main(n: int = 100, steps: int = 2500) -> dict:
         s = icepd.run(case).summary  # out=None: nothing written
         rows[gbc] = s
         ratio = s["intergranular_ratio"]
-        print(f"GBC = {gbc}: {s['broken_bonds']} bonds broken, intergranular fraction "
-              f"{s['intergranular_fraction'] if s['intergranular_fraction'] is not None else float('nan'):.3f} "
-              f"(grain-boundary share of bonds {s['gb_bond_share']:.3f}, ratio {ratio if ratio is not None else float('nan'):.2f})")
+        print(
+            f"GBC = {gbc}: {s['broken_bonds']} bonds broken, intergranular fraction "
+            f"{s['intergranular_fraction'] if s['intergranular_fraction'] is not None else float('nan'):.3f} "
+            f"(grain-boundary share of bonds {s['gb_bond_share']:.3f}, ratio {ratio if ratio is not None else float('nan'):.2f})"
+        )
     return rows
 
 

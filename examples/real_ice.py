@@ -44,8 +44,9 @@ def floor(angles=(0, 10, 20, 30, 45, 60, 72, 80, 90), qs=None, divisions: int = 
 
     def solve(q, theta):
         k = material.rotated_stiffness(q, theta)
-        return solve_plate(length, length, lambda p: np.broadcast_to(k, (len(p), 3, 3)), load,
-                           mesh_size=length / divisions).sample(pts)
+        return solve_plate(
+            length, length, lambda p: np.broadcast_to(k, (len(p), 3, 3)), load, mesh_size=length / divisions
+        ).sample(pts)
 
     out = {}
     for a in angles:
@@ -53,20 +54,26 @@ def floor(angles=(0, 10, 20, 30, 45, 60, 72, 80, 90), qs=None, divisions: int = 
         real = solve(material.reduced_stiffness(q11, q22, q12, q66), t)
         for q in qs:
             u = solve(material.reduced_stiffness(q11, q22, q, q), t)
-            out.setdefault(q, {})[a] = tuple(float(np.linalg.norm(u[:, c] - real[:, c]) / np.linalg.norm(real[:, c]))
-                                              for c in (0, 1))
+            out.setdefault(q, {})[a] = tuple(
+                float(np.linalg.norm(u[:, c] - real[:, c]) / np.linalg.norm(real[:, c])) for c in (0, 1)
+            )
     print("q (GPa)  " + " ".join(f"{a:>11}" for a in angles) + "   worst u_x")
     for q, row in out.items():
-        print(f"{q / 1e9:.4f}  " + " ".join(f"{row[a][0] * 100:5.2f}/{row[a][1] * 100:4.2f}" for a in angles)
-              + f"   {max(r[0] for r in row.values()) * 100:.2f}")
+        print(
+            f"{q / 1e9:.4f}  "
+            + " ".join(f"{row[a][0] * 100:5.2f}/{row[a][1] * 100:4.2f}" for a in angles)
+            + f"   {max(r[0] for r in row.values()) * 100:.2f}"
+        )
     return out
 
 
-RUNS = [("single_grain", ["grains.theta_deg=45"], "single grain 45"),
-        ("single_grain", ["grains.theta_deg=30"], "single grain 30"),
-        ("single_grain", ["grains.theta_deg=10"], "single grain 10"),
-        ("double_grain", [], "double grain"),
-        ("polycrystal", [], "polycrystal")]
+RUNS = [
+    ("single_grain", ["grains.theta_deg=45"], "single grain 45"),
+    ("single_grain", ["grains.theta_deg=30"], "single grain 30"),
+    ("single_grain", ["grains.theta_deg=10"], "single grain 10"),
+    ("double_grain", [], "double grain"),
+    ("polycrystal", [], "polycrystal"),
+]
 
 
 def table(extra=()) -> dict:
@@ -80,19 +87,24 @@ def table(extra=()) -> dict:
         r = validate(case, None, quiet=True, refinement=False, figures=False, other_fem=True)
         ri = r["real_ice"]
         pick = lambda e: {c: e[c]["rel_l2"] for c in ("u_x", "u_y")}  # noqa: E731
-        rows[label] = {"grid": [case.grid.nx, case.grid.ny], "fitted_vs_fitted_fem": pick(r),
-                       "fitted": pick(ri["laws"]["fitted"]), "paper": pick(ri["laws"]["paper"]),
-                       "cauchy_gap": pick(ri["represented_vs_real"]),
-                       "paper_material_gap": pick(ri["other_represented_vs_real"]),
-                       "fitted_away": pick(ri["laws"]["fitted"]["away_from_edges"]),
-                       "iterations": [r["pd"]["iterations"], ri["other_law_pd"]["iterations"]],
-                       "fit_residual_max": r["grains"]["fit_residual_max"]}
+        rows[label] = {
+            "grid": [case.grid.nx, case.grid.ny],
+            "fitted_vs_fitted_fem": pick(r),
+            "fitted": pick(ri["laws"]["fitted"]),
+            "paper": pick(ri["laws"]["paper"]),
+            "cauchy_gap": pick(ri["represented_vs_real"]),
+            "paper_material_gap": pick(ri["other_represented_vs_real"]),
+            "fitted_away": pick(ri["laws"]["fitted"]["away_from_edges"]),
+            "iterations": [r["pd"]["iterations"], ri["other_law_pd"]["iterations"]],
+            "fit_residual_max": r["grains"]["fit_residual_max"],
+        }
         print(label, json.dumps(rows[label]), flush=True)
     return rows
 
 
-def resolution(sizes=(100, 200, 300, 400), labels=("single grain 45", "double grain"), fem_h=None,
-               out: str | None = None) -> dict:
+def resolution(
+    sizes=(100, 200, 300, 400), labels=("single grain 45", "double grain"), fem_h=None, out: str | None = None
+) -> dict:
     """The fitted law against the real-ice FEM at N nodes across the height, for each N in ``sizes``.
 
     Per case and N: fitted PD (linear, ADR 1e-7) against the FEM of real ice
@@ -107,8 +119,8 @@ def resolution(sizes=(100, 200, 300, 400), labels=("single grain 45", "double gr
     they finish (JSON) and, with ``out``, rewritten to that file after each.
     """
     from icepd.analysis.fem import solve_plate
-    from icepd.model import build_model
     from icepd.driver.runner import run
+    from icepd.model import build_model
     from icepd.studies.validate import check_case, fem_stiffness, field_errors, real_ice_stiffness
 
     runs = {label: (name, overrides) for name, overrides, label in RUNS}
@@ -118,8 +130,9 @@ def resolution(sizes=(100, 200, 300, 400), labels=("single grain 45", "double gr
         base = icepd.load_case(CASES / f"{name}.toml", [*overrides, "material.crystal=fitted"])
         for n in sizes:
             nx = round(n * base.plate.lx / base.plate.ly)
-            case = icepd.load_case(CASES / f"{name}.toml",
-                                   [*overrides, "material.crystal=fitted", f"grid.nx={nx}", f"grid.ny={n}"])
+            case = icepd.load_case(
+                CASES / f"{name}.toml", [*overrides, "material.crystal=fitted", f"grid.nx={nx}", f"grid.ny={n}"]
+            )
             h = base.dx if fem_h is None else case.dx if fem_h == "dx" else float(fem_h)
             traction = check_case(case)
             t0 = time.perf_counter()
@@ -133,19 +146,35 @@ def resolution(sizes=(100, 200, 300, 400), labels=("single grain 45", "double gr
             t0 = time.perf_counter()
             if key not in fem_cache:
                 fem_cache.clear()
-                fem_cache[key] = [solve_plate(case.plate.lx, case.plate.ly, at, traction, bottom="clamped",
-                                              mesh_size=h, element="quad2")
-                                  for at in (fem_stiffness(model), real_ice_stiffness(model))]
+                fem_cache[key] = [
+                    solve_plate(
+                        case.plate.lx, case.plate.ly, at, traction, bottom="clamped", mesh_size=h, element="quad2"
+                    )
+                    for at in (fem_stiffness(model), real_ice_stiffness(model))
+                ]
             u_own, u_real = (sol.sample(x) for sol in fem_cache[key])
             fem_seconds = time.perf_counter() - t0
             pick = lambda a, b: {c: e["rel_l2"] for c, e in field_errors(a, b).items()}  # noqa: E731
             s = result.summary
-            rows.append({"case": label, "n": n, "grid": [case.grid.nx, case.grid.ny], "dx": case.dx,
-                         "horizon": case.horizon, "fem_h": h, "nodes": int(result.real.sum()),
-                         "fitted": pick(u_pd, u_real), "cauchy_gap": pick(u_own, u_real),
-                         "pd_vs_own_fem": pick(u_pd, u_own), "iterations": s["iterations"],
-                         "converged": s["converged"], "fit_residual_max": k.get("fit_residual_max"),
-                         "pd_seconds": pd_seconds, "fem_seconds": fem_seconds})
+            rows.append(
+                {
+                    "case": label,
+                    "n": n,
+                    "grid": [case.grid.nx, case.grid.ny],
+                    "dx": case.dx,
+                    "horizon": case.horizon,
+                    "fem_h": h,
+                    "nodes": int(result.real.sum()),
+                    "fitted": pick(u_pd, u_real),
+                    "cauchy_gap": pick(u_own, u_real),
+                    "pd_vs_own_fem": pick(u_pd, u_own),
+                    "iterations": s["iterations"],
+                    "converged": s["converged"],
+                    "fit_residual_max": k.get("fit_residual_max"),
+                    "pd_seconds": pd_seconds,
+                    "fem_seconds": fem_seconds,
+                }
+            )
             print(json.dumps(rows[-1]), flush=True)
             if out is not None:
                 Path(out).write_text(json.dumps(rows, indent=1) + "\n")
@@ -166,16 +195,32 @@ def _options(argv, names):
 
 def fracture(n: int = 200, laws=(("fitted", 0.5), ("fitted", 1.0), ("fitted", 2.0), ("paper", 1.0))) -> list:
     """The paper's fracture study (cases/fracture.toml) at N = n for the given (law, GBC) pairs."""
-    keys = ("intergranular_fraction", "gb_bond_share", "intergranular_ratio", "damaged_area_fraction",
-            "broken_bonds", "broken_grain_boundary", "broken_interior", "max_crack_speed", "mean_crack_speed",
-            "energy_balance_error")
+    keys = (
+        "intergranular_fraction",
+        "gb_bond_share",
+        "intergranular_ratio",
+        "damaged_area_fraction",
+        "broken_bonds",
+        "broken_grain_boundary",
+        "broken_interior",
+        "max_crack_speed",
+        "mean_crack_speed",
+        "energy_balance_error",
+    )
     rows = []
     for law, gbc in laws:
-        case = icepd.load_case(CASES / "fracture.toml",
-                               [f"grid.nx={n}", f"grid.ny={n}", f"material.gbc={gbc}", f"material.crystal={law}"])
+        case = icepd.load_case(
+            CASES / "fracture.toml", [f"grid.nx={n}", f"grid.ny={n}", f"material.gbc={gbc}", f"material.crystal={law}"]
+        )
         result = icepd.run(case, None, quiet=True, figures=False)
-        rows.append({"law": law, "gbc": gbc, **{k: result.summary[k] for k in keys},
-                     "dt_stable": result.model.stable_time_step()})
+        rows.append(
+            {
+                "law": law,
+                "gbc": gbc,
+                **{k: result.summary[k] for k in keys},
+                "dt_stable": result.model.stable_time_step(),
+            }
+        )
         print(json.dumps(rows[-1]), flush=True)
     return rows
 

@@ -11,10 +11,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from icepd.driver import background, process
 from icepd import cli
+from icepd.driver import background, process
 from icepd.driver.process import BackgroundError, BackgroundProcess
-
 from test_case_cli import TINY_DYNAMIC
 
 PNGS = ["damage.png", "displacement.png", "fracture_history.png", "history.png"]
@@ -64,8 +63,10 @@ def test_dead_background_process_falls_back(tmp_path, monkeypatch):
 
     def start_and_kill(**flags):
         proc = BackgroundProcess.__new__(BackgroundProcess)
-        BackgroundProcess.__init__(proc, subprocess.Popen([sys.executable, "-c", "pass"], stdin=subprocess.PIPE,
-                                                          stdout=subprocess.PIPE, bufsize=0))
+        BackgroundProcess.__init__(
+            proc,
+            subprocess.Popen([sys.executable, "-c", "pass"], stdin=subprocess.PIPE, stdout=subprocess.PIPE, bufsize=0),
+        )
         proc.proc.wait()
         started.append(proc)
         return proc
@@ -81,8 +82,9 @@ def test_job_dying_midway_falls_back(tmp_path, monkeypatch):
 
     def start_mute(**flags):
         code = "import sys; sys.stdin.buffer.read(8); sys.exit(0)"
-        return BackgroundProcess(subprocess.Popen([sys.executable, "-c", code], stdin=subprocess.PIPE,
-                                                  stdout=subprocess.PIPE, bufsize=0))
+        return BackgroundProcess(
+            subprocess.Popen([sys.executable, "-c", code], stdin=subprocess.PIPE, stdout=subprocess.PIPE, bufsize=0)
+        )
 
     monkeypatch.setattr(BackgroundProcess, "start", staticmethod(start_mute))
     out = _run(tmp_path, "mute", monkeypatch)
@@ -90,9 +92,11 @@ def test_job_dying_midway_falls_back(tmp_path, monkeypatch):
 
 
 def test_plotting_modules_do_not_import_numba():
-    code = ("import sys, icepd.figures.run, icepd.figures.contact, icepd.figures.strength, icepd.driver.background; "
-            "background = sys.modules['icepd.driver.background']; background._prepare(); "
-            "print('numba' in sys.modules)")
+    code = (
+        "import sys, icepd.figures.run, icepd.figures.contact, icepd.figures.strength, icepd.driver.background; "
+        "background = sys.modules['icepd.driver.background']; background._prepare(); "
+        "print('numba' in sys.modules)"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
 
@@ -109,7 +113,7 @@ def test_frames_round_trip():
     import io
 
     buf = io.BytesIO()
-    payload = {"x": np.arange(5.0), "s": "ü\n\"q\""}
+    payload = {"x": np.arange(5.0), "s": 'ü\n"q"'}
     process._write_frame(buf, payload)
     buf.seek(0)
     back = process._read_frame(buf)
@@ -153,8 +157,14 @@ def test_hung_process_is_not_waited_for(monkeypatch):
     JOB_TIMEOUT (the process is killed; the caller then does the work itself)."""
     import time
 
-    proc = BackgroundProcess(subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"],
-                                              stdin=subprocess.PIPE, stdout=subprocess.PIPE, bufsize=0))
+    proc = BackgroundProcess(
+        subprocess.Popen(
+            [sys.executable, "-c", "import time; time.sleep(60)"],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            bufsize=0,
+        )
+    )
     t0 = time.perf_counter()
     assert proc.wait_ready(timeout=0.3) is False
     monkeypatch.setattr(process, "JOB_TIMEOUT", 0.3)

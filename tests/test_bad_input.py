@@ -19,8 +19,9 @@ from test_case_cli import TINY_DYNAMIC
 ROOT = Path(__file__).resolve().parents[1]
 
 # the 12 x 12 dynamic plate of the case/CLI tests, with fewer steps and a description
-TINY = ('description = "12 x 12 isotropic plate pulled apart, one notch"\n'
-        + TINY_DYNAMIC.lstrip("\n").replace("steps = 40", "steps = 20"))
+TINY = 'description = "12 x 12 isotropic plate pulled apart, one notch"\n' + TINY_DYNAMIC.lstrip("\n").replace(
+    "steps = 40", "steps = 20"
+)
 
 ICE = TINY.replace('model = "isotropic"', 'model = "ice"') + "[grains]\ncount = 3\nseed = 1\n"
 
@@ -55,8 +56,12 @@ CASE_ERRORS = [
     ("bc-type", edit('type = "velocity"', 'type = "spring"'), [], "bc.0.type"),
     ("bc-value-missing", edit("value = -1.0\n", ""), [], "bc.0.value"),
     ("bc-twice", edit('edge = "right"', 'edge = "left"'), [], "bc"),
-    ("ramp-on-traction", TINY + '[[bc]]\ntype = "traction"\nedge = "top"\ncomponent = "y"\nvalue = 1.0\nramp = 1e-6\n',
-     [], "bc.2.ramp"),
+    (
+        "ramp-on-traction",
+        TINY + '[[bc]]\ntype = "traction"\nedge = "top"\ncomponent = "y"\nvalue = 1.0\nramp = 1e-6\n',
+        [],
+        "bc.2.ramp",
+    ),
     ("grains-without-ice", TINY + "\n[grains]\ncount = 3\n", [], "grains"),
     ("ice-without-grains", edit('model = "isotropic"', 'model = "ice"'), [], "grains"),
     ("grains-two-sources", edit("count = 3", "count = 3\nmean_size = 1e-4", ICE), [], "grains"),
@@ -65,17 +70,32 @@ CASE_ERRORS = [
     ("grains-file-missing", edit("count = 3", 'file = "nowhere.csv"', ICE), [], "grains.file"),
     ("precrack-point", edit("end = [0.5e-3, 0.8e-3]", "end = [0.5e-3, 0.8e-3, 1.0]"), [], "precrack.0.end"),
     ("precrack-degenerate", edit("end = [0.5e-3, 0.8e-3]", "end = [0.5e-3, 1.0e-3]"), [], "precrack.0"),
-    ("precrack-outside-plate", edit("start = [0.5e-3, 1.0e-3]\nend = [0.5e-3, 0.8e-3]",
-                                    "start = [2.0e-3, 1.0e-3]\nend = [2.0e-3, 0.8e-3]"), [], "precrack.0"),
+    (
+        "precrack-outside-plate",
+        edit("start = [0.5e-3, 1.0e-3]\nend = [0.5e-3, 0.8e-3]", "start = [2.0e-3, 1.0e-3]\nend = [2.0e-3, 0.8e-3]"),
+        [],
+        "precrack.0",
+    ),
     # inside the plate, but 1e-10 m long away from every bond: cuts nothing
-    ("precrack-cuts-no-bond", edit("start = [0.5e-3, 1.0e-3]\nend = [0.5e-3, 0.8e-3]",
-                                   "start = [0.40123e-3, 0.53071e-3]\nend = [0.40123e-3, 0.5307101e-3]"), [], "precrack.0"),
+    (
+        "precrack-cuts-no-bond",
+        edit(
+            "start = [0.5e-3, 1.0e-3]\nend = [0.5e-3, 0.8e-3]",
+            "start = [0.40123e-3, 0.53071e-3]\nend = [0.40123e-3, 0.5307101e-3]",
+        ),
+        [],
+        "precrack.0",
+    ),
     ("precrack-not-array", "precrack = 3\n" + TINY.split("[[precrack]]")[0], [], "precrack: expected an array"),
     ("no-fail-inverted", TINY + "[[no_fail]]\nxmin = 1e-3\nxmax = 0.0\nymin = 0.0\nymax = 1e-3\n", [], "no_fail.0"),
     ("no-fail-outside", TINY + "[[no_fail]]\nxmin = 5e-3\nxmax = 6e-3\nymin = 0.0\nymax = 1e-3\n", [], "no_fail.0"),
     # a box smaller than a cell, between node centres: holds no node
-    ("no-fail-between-nodes", TINY + "[[no_fail]]\nxmin = 0.40e-3\nxmax = 0.401e-3\nymin = 0.40e-3\nymax = 0.401e-3\n",
-     [], "no_fail.0"),
+    (
+        "no-fail-between-nodes",
+        TINY + "[[no_fail]]\nxmin = 0.40e-3\nxmax = 0.401e-3\nymin = 0.40e-3\nymax = 0.401e-3\n",
+        [],
+        "no_fail.0",
+    ),
     ("static-without-load", edit('kind = "dynamic"', 'kind = "static"'), [], "bc"),
     ("not-toml", "[plate\nlx = 1", [], "not valid TOML"),
     ("name-escapes-runs", edit('name = "tiny"', 'name = "../../escape"'), [], "name"),  # the default runs/NAME
@@ -94,8 +114,10 @@ CASE_ERRORS = [
 ]
 
 
-RUN_ONLY = {"dt-unstable": "icepd info reports the stable time step instead of refusing",
-            "name-escapes-runs": "icepd info writes no run directory"}
+RUN_ONLY = {
+    "dt-unstable": "icepd info reports the stable time step instead of refusing",
+    "name-escapes-runs": "icepd info writes no run directory",
+}
 
 
 def write(tmp_path, text, name="case.toml"):
@@ -141,8 +163,8 @@ def test_memory_refusal_gives_the_estimate(tmp_path, capsys):
 
 def test_memory_estimate_matches_the_model(tmp_path):
     from icepd.case import load_case
-    from icepd.model.memory import case_memory_bytes
     from icepd.model import build_model
+    from icepd.model.memory import case_memory_bytes
 
     case = load_case(write(tmp_path, TINY))
     assert case_memory_bytes(case) == build_model(case).memory_bytes()
@@ -154,7 +176,7 @@ def test_memory_estimate_matches_the_model(tmp_path):
 def file_cases(tmp_path):
     """(id, args, key) for bad files and arguments; made inside tmp_path."""
     good = write(tmp_path, TINY, "good.toml")
-    (tmp_path / "binary.toml").write_bytes(b"name = \"x\"\n\xff\xfe\x00garbage\x81\n")
+    (tmp_path / "binary.toml").write_bytes(b'name = "x"\n\xff\xfe\x00garbage\x81\n')
     (tmp_path / "adir.toml").mkdir()
     (tmp_path / "afile").write_text("not a directory\n")
     done = tmp_path / "done"
@@ -206,19 +228,51 @@ def file_cases(tmp_path):
         ("sweep-out-file", ["sweep", str(sweep / "ok.toml"), "--out", str(tmp_path / "afile")], "afile"),
         ("grains-file-not-utf8", ["run", str(grains_case), "--out", str(tmp_path / "g")], "grains.file"),
     ]
-    rows += [(f"sweep-{stem}", ["sweep", str(sweep / f"{stem}.toml")], key) for stem, key in [
-        ("unknown", "foo"), ("no-case", "case"), ("empty-params", "parameters"), ("follow", "follow.grid.ny"),
-        ("follow-type", "follow"), ("bad-run-key", "grid.nz"), ("bad-run-value", "grid.nx")]]
+    rows += [
+        (f"sweep-{stem}", ["sweep", str(sweep / f"{stem}.toml")], key)
+        for stem, key in [
+            ("unknown", "foo"),
+            ("no-case", "case"),
+            ("empty-params", "parameters"),
+            ("follow", "follow.grid.ny"),
+            ("follow-type", "follow"),
+            ("bad-run-key", "grid.nz"),
+            ("bad-run-value", "grid.nx"),
+        ]
+    ]
     return rows
 
 
 FILE_IDS = [  # the ids of file_cases (checked there)
-    "case-missing", "case-directory", "case-not-utf8", "out-exists", "out-is-file", "out-under-file",
-    "out-foreign-dir", "validate-out-exists", "plot-not-run-dir", "plot-bad-h5", "sweep-missing",
-    "sweep-not-utf8", "sweep-workers", "unknown-command", "unknown-option", "bench-sizes",
-    "sweep-unknown", "sweep-no-case", "sweep-empty-params", "sweep-follow", "sweep-follow-type",
-    "sweep-bad-run-key", "sweep-bad-run-value", "info-plot-format", "info-plot-folder", "info-plot-directory",
-    "sweep-out-file", "grains-file-not-utf8"]
+    "case-missing",
+    "case-directory",
+    "case-not-utf8",
+    "out-exists",
+    "out-is-file",
+    "out-under-file",
+    "out-foreign-dir",
+    "validate-out-exists",
+    "plot-not-run-dir",
+    "plot-bad-h5",
+    "sweep-missing",
+    "sweep-not-utf8",
+    "sweep-workers",
+    "unknown-command",
+    "unknown-option",
+    "bench-sizes",
+    "sweep-unknown",
+    "sweep-no-case",
+    "sweep-empty-params",
+    "sweep-follow",
+    "sweep-follow-type",
+    "sweep-bad-run-key",
+    "sweep-bad-run-value",
+    "info-plot-format",
+    "info-plot-folder",
+    "info-plot-directory",
+    "sweep-out-file",
+    "grains-file-not-utf8",
+]
 
 
 @pytest.mark.parametrize("which", FILE_IDS)
@@ -279,8 +333,9 @@ def test_at_least_40_distinct_bad_inputs():
 
 
 def icepd(*args, cwd):
-    return subprocess.run([sys.executable, "-m", "icepd.cli", *args], cwd=cwd, capture_output=True, text=True,
-                          timeout=120)
+    return subprocess.run(
+        [sys.executable, "-m", "icepd.cli", *args], cwd=cwd, capture_output=True, text=True, timeout=120
+    )
 
 
 def test_subprocess_not_utf8_and_memory(tmp_path):

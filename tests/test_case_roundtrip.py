@@ -60,15 +60,17 @@ def test_run_dir_case_reruns(tmp_path, capsys):
     """``icepd run RUN_DIR/case.toml`` reads the run's own record (multi-line description)."""
     src = tmp_path / "multi.toml"
     base = (ROOT / "cases" / "uniaxial.toml").read_text(encoding="utf-8")
-    src.write_text('description = """\nfirst line\nsecond "quoted" line, naïve\n"""\n'
-                   + "\n".join(line for line in base.splitlines() if not line.startswith("description")),
-                   encoding="utf-8")
+    src.write_text(
+        'description = """\nfirst line\nsecond "quoted" line, naïve\n"""\n'
+        + "\n".join(line for line in base.splitlines() if not line.startswith("description")),
+        encoding="utf-8",
+    )
     small = ["--set", "grid.nx=12", "--set", "grid.ny=12", "--quiet", "--no-figures"]
     assert main(["run", str(src), "--out", str(tmp_path / "a"), *small]) == 0
     record = tmp_path / "a" / "case.toml"
     first = load_case(src, ["grid.nx=12", "grid.ny=12"])
     assert same_case(load_case(record), first)
-    assert "second \"quoted\" line, naïve" in load_case(record).description
+    assert 'second "quoted" line, naïve' in load_case(record).description
     assert main(["run", str(record), "--out", str(tmp_path / "b"), "--quiet", "--no-figures"]) == 0
     assert same_case(load_case(tmp_path / "b" / "case.toml"), first)
     capsys.readouterr()

@@ -15,17 +15,25 @@ import numpy as np
 import pytest
 
 import icepd
-from icepd.driver.resume import for_run
-from icepd.solvers import checkpoint
 from icepd.case import dump_toml
 from icepd.cli import main
+from icepd.driver.resume import for_run
 from icepd.driver.runner import run
+from icepd.solvers import checkpoint
 
 ROOT = Path(__file__).resolve().parents[1]
 FRACTURE = ROOT / "cases" / "fracture.toml"
 # 40 x 40 nodes, edges pulled at 5 m/s: bonds break from step 140 on (s0 = 5.8e-4 < v0/c_p = 1.5e-3)
-SMALL = ["grid.nx=40", "grid.ny=40", "solver.steps=400", "solver.history_every=20", "bc.0.value=-5.0",
-         "bc.1.value=5.0", "output.figures=false", "output.vtu=false"]
+SMALL = [
+    "grid.nx=40",
+    "grid.ny=40",
+    "solver.steps=400",
+    "solver.history_every=20",
+    "bc.0.value=-5.0",
+    "bc.1.value=5.0",
+    "output.figures=false",
+    "output.vtu=false",
+]
 
 
 def small_case(*extra):
@@ -54,10 +62,12 @@ def assert_same_results(a: Path, b: Path) -> int:
 
 def signal_at(step: int, signum: int):
     """An observer that sends ``signum`` to this process at history step ``step``."""
+
     def observer(model, state):
         if state.step == step:
             os.kill(os.getpid(), signum)
         return {}
+
     return observer
 
 
@@ -80,11 +90,15 @@ class PeakKinetic:
 
 def test_save_load_round_trip(tmp_path):
     path = tmp_path / "c" / "checkpoint.h5"
-    arrays = {"u": np.random.default_rng(0).normal(size=(2, 3, 4)), "code": np.arange(12, dtype=np.uint16),
-              "u32": np.ones((2, 2), dtype=np.float32), "empty": np.zeros((0, 2))}
-    scalars = {"work": 0.1 + 0.2, "count": 7, "flag": True, "big": 2 ** 40, "np": np.float32(1.5), "none": None}
+    arrays = {
+        "u": np.random.default_rng(0).normal(size=(2, 3, 4)),
+        "code": np.arange(12, dtype=np.uint16),
+        "u32": np.ones((2, 2), dtype=np.float32),
+        "empty": np.zeros((0, 2)),
+    }
+    scalars = {"work": 0.1 + 0.2, "count": 7, "flag": True, "big": 2**40, "np": np.float32(1.5), "none": None}
     history = {"step": [0, 10, 20], "time": [0.0, 1e-8, 2e-8], "f32": [np.float32(0.25)], "empty": []}
-    parts = {"contact": {"force": np.array([1.0, -2.0]), "label": "indenter ü\n\"q\"", "nested": {"k": [1.5, 2.5]}}}
+    parts = {"contact": {"force": np.array([1.0, -2.0]), "label": 'indenter ü\n"q"', "nested": {"k": [1.5, 2.5]}}}
     snaps = [{"step": 10, "u": np.zeros((2, 3, 4))}, {"step": 20, "u": np.ones((2, 3, 4))}]
     checkpoint.save(path, arrays, scalars, history, {"step": 20, "case_toml": "x = 1"}, parts=parts, snapshots=snaps)
     checkpoint.save(path, arrays, scalars, history, {"step": 30}, parts=parts, snapshots=snaps)  # replaced
@@ -202,8 +216,8 @@ def test_overwrite_starts_over_a_stopped_run(tmp_path, capsys):
 
 def test_resume_from_another_directory_with_a_grains_file(tmp_path, monkeypatch):
     """A case whose grains come from a CSV named relative to it resumes from any working directory."""
-    from icepd.model.grains import save_grains_csv
     from icepd.model import build_model
+    from icepd.model.grains import save_grains_csv
 
     (tmp_path / "a").mkdir()
     (tmp_path / "b").mkdir()
@@ -248,8 +262,13 @@ def test_sigterm_to_icepd_run_resumes_to_the_same_result(tmp_path):
     case_file.write_text(case.to_toml())
     out = tmp_path / "killed"
     cli = [sys.executable, "-m", "icepd.cli", "run"]
-    proc = subprocess.Popen([*cli, str(case_file), "--out", str(out), "--quiet", "--no-figures"], cwd=tmp_path,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [*cli, str(case_file), "--out", str(out), "--quiet", "--no-figures"],
+        cwd=tmp_path,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     deadline = time.monotonic() + 120
     while not checkpoint.has_checkpoint(out) and proc.poll() is None and time.monotonic() < deadline:
         time.sleep(0.005)
@@ -259,8 +278,13 @@ def test_sigterm_to_icepd_run_resumes_to_the_same_result(tmp_path):
     assert f"resume with: icepd run --resume {out}" in err and "Traceback" not in err
     step = checkpoint.read_meta(checkpoint.checkpoint_path(out))["step"]
     assert 50 <= step < 1200 and not out.exists()
-    done = subprocess.run([*cli, "--resume", str(out), "--quiet", "--no-figures"], cwd=tmp_path,
-                          capture_output=True, text=True, timeout=300)
+    done = subprocess.run(
+        [*cli, "--resume", str(out), "--quiet", "--no-figures"],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert done.returncode == 0, done.stderr
     assert not checkpoint.checkpoint_dir(out).exists()
     run(icepd.load_case(case_file), tmp_path / "straight")

@@ -8,14 +8,14 @@ import numpy as np
 import pytest
 
 from conftest import make_case
+from icepd.analysis.contact import dominant_frequency
+from icepd.analysis.metrics import energy_balance_error
 from icepd.case import CaseError, case_from_dict
 from icepd.cli import main
-from icepd.analysis.contact import dominant_frequency
+from icepd.driver.runner import run
 from icepd.kernels.contact import ROW_FIELDS, contact_forces
 from icepd.model import build_model
 from icepd.model.rigid import CIRCLE, indenters_of
-from icepd.analysis.metrics import energy_balance_error
-from icepd.driver.runner import run
 
 E = 9.584e9
 RHO = 917.0
@@ -25,8 +25,14 @@ IMPACT = {
     "plate": {"lx": 0.04, "ly": 0.02, "thickness": 0.01},
     "grid": {"nx": 40, "ny": 20},
     "material": {"model": "isotropic"},
-    "solver": {"kind": "dynamic", "dt": 1.0e-7, "steps": 800, "breaking": False, "history_every": 5,
-               "initial_velocity": [-2.0, 0.0]},
+    "solver": {
+        "kind": "dynamic",
+        "dt": 1.0e-7,
+        "steps": 800,
+        "breaking": False,
+        "history_every": 5,
+        "initial_velocity": [-2.0, 0.0],
+    },
     "indenter": [{"shape": "flat", "center": [0.0, 0.01], "width": 0.03, "depth": 0.01, "direction": [1.0, 0.0]}],
 }
 
@@ -123,9 +129,17 @@ def test_crushing_energy_balance(crush):
 
 
 def test_kernel_matches_numpy_signed_distance():
-    case = case_from_dict(copy.deepcopy({**CRUSH, "indenter": [
-        {"shape": "polygon", "vertices": [[0.125, 0.02], [0.15, 0.04], [0.125, 0.06], [0.121, 0.04]]},
-        {"shape": "circle", "center": [0.06, 0.112], "radius": 0.031}]}))
+    case = case_from_dict(
+        copy.deepcopy(
+            {
+                **CRUSH,
+                "indenter": [
+                    {"shape": "polygon", "vertices": [[0.125, 0.02], [0.15, 0.04], [0.125, 0.06], [0.121, 0.04]]},
+                    {"shape": "circle", "center": [0.06, 0.112], "radius": 0.031},
+                ],
+            }
+        )
+    )
     model = build_model(case)
     lat, contact = model.lattice, model.contact
     x, y = lat.coordinates
@@ -140,9 +154,32 @@ def test_kernel_matches_numpy_signed_distance():
         k, dc = 1.0e12, 0.004
         b = ind.bounds()
         box = np.array([b[0] - dc, b[1] + dc, b[2] - dc, b[3] + dc])
-        out = contact_forces(u[0], u[1], u[0], u[1], contact.active, contact.x_first, contact.y_first, lat.dx,
-                             ind.kind, circle, np.ascontiguousarray(verts), np.ascontiguousarray(normals), box, dc, k,
-                             0.0, 0.0, 0.0, 1e9, 0.0, 1.0, f[0], f[1], rows)
+        out = contact_forces(
+            u[0],
+            u[1],
+            u[0],
+            u[1],
+            contact.active,
+            contact.x_first,
+            contact.y_first,
+            lat.dx,
+            ind.kind,
+            circle,
+            np.ascontiguousarray(verts),
+            np.ascontiguousarray(normals),
+            box,
+            dc,
+            k,
+            0.0,
+            0.0,
+            0.0,
+            1e9,
+            0.0,
+            1.0,
+            f[0],
+            f[1],
+            rows,
+        )
         d, nx, ny = ind.signed_distance(x + u[0], y + u[1])
         g = np.where((dc - d > 0) & lat.real, dc - d, 0.0)
         assert np.count_nonzero(g) > 10 and np.count_nonzero(d < 0) > 3
@@ -178,17 +215,33 @@ def test_slow_flat_punch_force_linear_and_matches_fem():
     lx = ly = 0.02
     steps, dt = 4000, 6.67e-8
     ramp = steps * dt
-    case = make_case({
-        "plate": {"lx": lx, "ly": ly, "thickness": 0.01},
-        "grid": {"nx": 60, "ny": 60},
-        "material": {"model": "isotropic", "E": E},
-        "solver": {"kind": "dynamic", "kinematics": "linear", "dt": dt, "steps": steps, "breaking": False,
-                   "history_every": 20},
-        "bc": [{"type": "fixed", "edge": "bottom"}],
-        # wider than the plate: the whole top edge is pushed down, sliding freely
-        "indenter": [{"shape": "flat", "center": [0.01, ly], "width": 0.06, "depth": 0.01,
-                      "velocity": [0.0, -0.067], "ramp": ramp}],
-    })
+    case = make_case(
+        {
+            "plate": {"lx": lx, "ly": ly, "thickness": 0.01},
+            "grid": {"nx": 60, "ny": 60},
+            "material": {"model": "isotropic", "E": E},
+            "solver": {
+                "kind": "dynamic",
+                "kinematics": "linear",
+                "dt": dt,
+                "steps": steps,
+                "breaking": False,
+                "history_every": 20,
+            },
+            "bc": [{"type": "fixed", "edge": "bottom"}],
+            # wider than the plate: the whole top edge is pushed down, sliding freely
+            "indenter": [
+                {
+                    "shape": "flat",
+                    "center": [0.01, ly],
+                    "width": 0.06,
+                    "depth": 0.01,
+                    "velocity": [0.0, -0.067],
+                    "ramp": ramp,
+                }
+            ],
+        }
+    )
     res = run(case)
     h = res.history
     ind = res.model.contact.indenters[0]
@@ -214,8 +267,14 @@ def test_dominant_frequency_of_a_sine():
 
 
 def test_indenter_motion_ramp_integrates_velocity():
-    case = case_from_dict({**copy.deepcopy(IMPACT), "indenter": [
-        {"shape": "circle", "center": [0.06, 0.01], "radius": 0.01, "velocity": [-2.0, 1.0], "ramp": 1e-5}]})
+    case = case_from_dict(
+        {
+            **copy.deepcopy(IMPACT),
+            "indenter": [
+                {"shape": "circle", "center": [0.06, 0.01], "radius": 0.01, "velocity": [-2.0, 1.0], "ramp": 1e-5}
+            ],
+        }
+    )
     ind = indenters_of(case)[0]
     ts = np.linspace(0.0, 3e-5, 3001)
     vel = np.array([ind.velocity_at(t) for t in ts])
@@ -228,18 +287,28 @@ def test_indenter_motion_ramp_integrates_velocity():
 # --------------------------------------------------------------------------- bad input
 
 
-@pytest.mark.parametrize("changes, key", [
-    ({"indenter": [{"shape": "circle", "center": [0.05, 0.01], "radius": 0.0}]}, "indenter.0.radius: must be > 0"),
-    ({"indenter": [{"shape": "circle", "center": [0.05, 0.01], "radius": -1.0}]}, "indenter.0.radius: must be > 0"),
-    ({"indenter": [{"shape": "polygon", "vertices": [[0.0, 0.0], [-0.01, 0.01]]}]},
-     "indenter.0.vertices: a polygon needs at least 3"),
-    ({"indenter": [{"shape": "polygon", "vertices": [[0, 0], [-1, 1], [0, 1], [-2, 0]]}]}, "indenter.0.vertices: edges"),
-    ({"indenter": [{"shape": "circle", "center": [0.05, 0.01]}]}, "indenter.0.radius: required"),
-    ({"indenter": [{"shape": "circle", "center": [0.05, 0.01], "radius": 0.01, "width": 0.1}]}, "indenter.0.width"),
-    ({"indenter": [{"shape": "flat", "center": [0.05, 0.01], "width": 0.01}], "initial_velocity": None},
-     "indenter.0.direction"),
-    ({"contact": {"mu": -0.1}}, "contact.mu: must be >= 0"),
-])
+@pytest.mark.parametrize(
+    "changes, key",
+    [
+        ({"indenter": [{"shape": "circle", "center": [0.05, 0.01], "radius": 0.0}]}, "indenter.0.radius: must be > 0"),
+        ({"indenter": [{"shape": "circle", "center": [0.05, 0.01], "radius": -1.0}]}, "indenter.0.radius: must be > 0"),
+        (
+            {"indenter": [{"shape": "polygon", "vertices": [[0.0, 0.0], [-0.01, 0.01]]}]},
+            "indenter.0.vertices: a polygon needs at least 3",
+        ),
+        (
+            {"indenter": [{"shape": "polygon", "vertices": [[0, 0], [-1, 1], [0, 1], [-2, 0]]}]},
+            "indenter.0.vertices: edges",
+        ),
+        ({"indenter": [{"shape": "circle", "center": [0.05, 0.01]}]}, "indenter.0.radius: required"),
+        ({"indenter": [{"shape": "circle", "center": [0.05, 0.01], "radius": 0.01, "width": 0.1}]}, "indenter.0.width"),
+        (
+            {"indenter": [{"shape": "flat", "center": [0.05, 0.01], "width": 0.01}], "initial_velocity": None},
+            "indenter.0.direction",
+        ),
+        ({"contact": {"mu": -0.1}}, "contact.mu: must be >= 0"),
+    ],
+)
 def test_bad_indenter_specs(changes, key):
     data = copy.deepcopy(IMPACT)
     for k, v in changes.items():
@@ -342,8 +411,9 @@ SPLIT = {
     "solver": {"kind": "dynamic", "dt": 1.0e-7, "steps": 1000, "breaking": False, "history_every": 10},
     # a cut through the whole plate: two halves with no bond between them
     "precrack": [{"start": [0.02, -0.001], "end": [0.02, 0.021]}],
-    "indenter": [{"shape": "flat", "center": [0.04, 0.01], "width": 0.03, "depth": 0.01, "velocity": [-5.0, 0.0],
-                  "ramp": 1e-5}],
+    "indenter": [
+        {"shape": "flat", "center": [0.04, 0.01], "width": 0.03, "depth": 0.01, "velocity": [-5.0, 0.0], "ramp": 1e-5}
+    ],
 }
 
 

@@ -52,7 +52,7 @@ def test_link_up_is_a_coalescence_event_not_a_speed():
     ext[jump_at:] += 3e-3  # damage ahead links up with the crack: +3 mm in one history interval
     assert coalescence_jumps(t, ext, HORIZON, C_R).tolist() == [jump_at - 1]
     fit = crack_speed_measures(t, ext, WINDOW, HORIZON, C_R)
-    (time, length), = fit["coalescence"]
+    ((time, length),) = fit["coalescence"]
     assert time == t[jump_at] and length == pytest.approx(ext[jump_at] - ext[jump_at - 1]) and length > 3e-3
     assert fit["max"] < 0.7 * C_R  # no window spans the jump
     assert fit["mean"] == pytest.approx(0.5 * C_R, rel=0.05)  # the jump's length is left out

@@ -9,10 +9,17 @@ import math
 import numpy as np
 import pytest
 
-from icepd.core import material
-from icepd.model.bonds import KIND_GRAIN_BOUNDARY, KIND_TYPE1, KIND_TYPE2, direction_index, lattice_directions, neighbour_values
 from icepd.case import case_from_dict
+from icepd.core import material
 from icepd.model import build_model
+from icepd.model.bonds import (
+    KIND_GRAIN_BOUNDARY,
+    KIND_TYPE1,
+    KIND_TYPE2,
+    direction_index,
+    lattice_directions,
+    neighbour_values,
+)
 from icepd.solvers import ForceField
 
 TRACTION = [{"type": "traction", "edge": "top", "component": "y", "value": 600.0e6}]
@@ -51,16 +58,23 @@ def case(base, **changes):
 # --------------------------------------------------------------------------- (a) energy equivalence
 
 #: The 8 lattice directions of delta = 3.015 dx (degrees, mod 180).
-LATTICE_DEG = [math.degrees(math.atan2(j, i)) % 180.0 for i, j in
-               [(1, 0), (2, 1), (1, 1), (1, 2), (0, 1), (-1, 2), (-1, 1), (-2, 1)]]
+LATTICE_DEG = [
+    math.degrees(math.atan2(j, i)) % 180.0
+    for i, j in [(1, 0), (2, 1), (1, 1), (1, 2), (0, 1), (-1, 2), (-1, 1), (-2, 1)]
+]
 
 
 def strain_states(theta):
     """Voigt strains [eps_xx, eps_yy, gamma_xy]: axial x, axial y, pure shear, along and across the c-axis."""
     c, s = math.cos(theta), math.sin(theta)
     e = 1e-3
-    return {"xx": [e, 0.0, 0.0], "yy": [0.0, e, 0.0], "shear": [0.0, 0.0, e],
-            "along c": [e * c * c, e * s * s, 2 * e * c * s], "across c": [e * s * s, e * c * c, -2 * e * c * s]}
+    return {
+        "xx": [e, 0.0, 0.0],
+        "yy": [0.0, e, 0.0],
+        "shear": [0.0, 0.0, e],
+        "along c": [e * c * c, e * s * s, 2 * e * c * s],
+        "across c": [e * s * s, e * c * c, -2 * e * c * s],
+    }
 
 
 def pd_energy_density(model, iy, ix, eps):
@@ -127,8 +141,13 @@ def test_grain_boundary_c2eq_each_branch_by_hand():
     # Eq 17 (neither): exactly 0
     assert material.grain_boundary_c2eq(c1, c2_i, c2_j, False, False) == 0.0
     # elementwise on arrays, in the same order
-    got = material.grain_boundary_c2eq(c1, np.full(4, c2_i), np.full(4, c2_j),
-                                       np.array([True, False, True, False]), np.array([False, True, True, False]))
+    got = material.grain_boundary_c2eq(
+        c1,
+        np.full(4, c2_i),
+        np.full(4, c2_j),
+        np.array([True, False, True, False]),
+        np.array([False, True, True, False]),
+    )
     assert np.allclose(got, [1.5, 0.75, 24.0 / 7.0, 0.0]) and got[3] == 0.0
     # both match with equal c2: the harmonic mean of equal stiffnesses is the interior value
     assert material.grain_boundary_c2eq(c1, 4.0, 4.0, True, True) == pytest.approx(4.0)
@@ -192,7 +211,7 @@ def test_grain_boundary_constants_on_a_two_grain_model():
         for iy in range(max(0, -st.dj[k]), min(ny, ny - st.dj[k])):
             row, twin = b.code[k, iy], b.code[kk, iy + st.dj[k]]
             lo, hi = max(0, -st.di[k]), min(nx, nx - st.di[k])
-            assert np.array_equal(row[lo:hi], twin[lo + st.di[k]:hi + st.di[k]])
+            assert np.array_equal(row[lo:hi], twin[lo + st.di[k] : hi + st.di[k]])
 
 
 def test_grain_boundary_between_equal_orientations_is_interior_stiffness():

@@ -36,9 +36,7 @@ def test_roller_homogeneous_anisotropic_matches_exact_field(theta):
     # rigid rotation is fixed); the pin u_x(0, 0) = 0 removes translation.
     rng = np.random.default_rng(0)
     points = np.vstack([rng.uniform(0.0, L, (400, 2)), [[0, 0], [L, 0], [0, L], [L, L]]])
-    exact = np.column_stack(
-        [eps_xx * points[:, 0] + gamma_xy * points[:, 1], eps_yy * points[:, 1]]
-    )
+    exact = np.column_stack([eps_xx * points[:, 0] + gamma_xy * points[:, 1], eps_yy * points[:, 1]])
 
     sol = solve_plate(L, L, stiffness_at, P, bottom="roller")
     assert isinstance(sol, FemSolution)

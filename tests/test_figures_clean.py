@@ -17,8 +17,10 @@ ISOTROPIC = {  # no notch, no grains: nothing for the crack and grain-boundary p
     "grid": {"nx": 16, "ny": 16},
     "material": {"model": "isotropic"},
     "solver": {"kind": "dynamic", "dt": 2e-9, "steps": 30, "history_every": 10},
-    "bc": [{"type": "velocity", "edge": "left", "component": "x", "value": -2.0},
-           {"type": "velocity", "edge": "right", "component": "x", "value": 2.0}],
+    "bc": [
+        {"type": "velocity", "edge": "left", "component": "x", "value": -2.0},
+        {"type": "velocity", "edge": "right", "component": "x", "value": 2.0},
+    ],
 }
 
 
@@ -37,15 +39,21 @@ def test_isotropic_dynamic_figures(tmp_path):
 
 def test_isotropic_traction_only_figures(tmp_path):
     """No loaded layers: no reaction forces to draw."""
-    data = dict(ISOTROPIC, bc=[{"type": "traction", "edge": "top", "component": "y", "value": 1e6},
-                               {"type": "traction", "edge": "bottom", "component": "y", "value": -1e6}])
+    data = dict(
+        ISOTROPIC,
+        bc=[
+            {"type": "traction", "edge": "top", "component": "y", "value": 1e6},
+            {"type": "traction", "edge": "bottom", "component": "y", "value": -1e6},
+        ],
+    )
     written, _ = draw_without_warnings(case_from_dict(data), tmp_path / "trac")
     assert "fracture_history.png" in written
 
 
 def test_ice_fracture_figures(tmp_path):
-    case = icepd.load_case(ROOT / "cases" / "fracture.toml",
-                           ["grid.nx=30", "grid.ny=30", "solver.steps=60", "solver.history_every=20"])
+    case = icepd.load_case(
+        ROOT / "cases" / "fracture.toml", ["grid.nx=30", "grid.ny=30", "solver.steps=60", "solver.history_every=20"]
+    )
     written, redrawn = draw_without_warnings(case, tmp_path / "ice")
     assert {"damage.png", "fracture_history.png", "history.png"} <= set(written) and written == redrawn
 

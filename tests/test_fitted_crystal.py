@@ -11,22 +11,26 @@ import numpy as np
 import pytest
 
 import icepd
-from icepd.model import crystal_fit
-from icepd.core import material
-from icepd.model.bonds import KIND_GRAIN_BOUNDARY, KIND_TYPE1, direction_index, lattice_directions
-from icepd.case import CaseError, case_from_dict
-from icepd.model import build_model
-from icepd.driver.runner import info
-
 import test_crystal
 from conftest import assert_matches_table_float, fig16_row
+from icepd.case import CaseError, case_from_dict
+from icepd.core import material
+from icepd.driver.runner import info
+from icepd.model import build_model, crystal_fit
+from icepd.model.bonds import KIND_GRAIN_BOUNDARY, KIND_TYPE1, direction_index, lattice_directions
 
 TRACTION = test_crystal.TRACTION
 # the crystal tests' one- and two-grain plates with the fitted law (and angles off the lattice)
-GRAIN = {**test_crystal.GRAIN, "material": {"model": "ice", "crystal": "fitted"},
-         "grains": {"seeds": [[0.6e-3, 0.6e-3]], "theta_deg": 30.0}}
-TWO_GRAINS = {**test_crystal.TWO_GRAINS, "material": {"model": "ice", "crystal": "fitted"},
-              "grains": {"seeds": [[0.6e-3, 0.6e-3], [1.8e-3, 0.6e-3]], "theta_deg": [-45.0, 17.0]}}
+GRAIN = {
+    **test_crystal.GRAIN,
+    "material": {"model": "ice", "crystal": "fitted"},
+    "grains": {"seeds": [[0.6e-3, 0.6e-3]], "theta_deg": 30.0},
+}
+TWO_GRAINS = {
+    **test_crystal.TWO_GRAINS,
+    "material": {"model": "ice", "crystal": "fitted"},
+    "grains": {"seeds": [[0.6e-3, 0.6e-3], [1.8e-3, 0.6e-3]], "theta_deg": [-45.0, 17.0]},
+}
 case = test_crystal.case
 
 
@@ -45,8 +49,14 @@ def target(model, theta):
 
 def strains(theta):
     c, s, e = math.cos(theta), math.sin(theta), 1e-3
-    return [[e, 0, 0], [0, e, 0], [0, 0, e], [e * c * c, e * s * s, 2 * e * c * s],
-            [e * s * s, e * c * c, -2 * e * c * s], [0.7 * e, -0.2 * e, 0.5 * e]]
+    return [
+        [e, 0, 0],
+        [0, e, 0],
+        [0, 0, e],
+        [e * c * c, e * s * s, 2 * e * c * s],
+        [e * s * s, e * c * c, -2 * e * c * s],
+        [0.7 * e, -0.2 * e, 0.5 * e],
+    ]
 
 
 # --------------------------------------------------------------------------- energy equivalence
@@ -77,8 +87,10 @@ def test_represented_q_is_the_nearest_cauchy_tensor_of_gammon_ice():
     assert rep[2] == rep[3] == pytest.approx((q12 + 2 * q66) / 3) and rep[2] == pytest.approx(2.954e9, rel=1e-3)
     # nearest in the tensor Frobenius norm: moving q either way is farther
     qg = material.reduced_stiffness(*given)
-    dist = [crystal_fit.tensor_distance(qg, material.reduced_stiffness(given[0], given[1], q, q))
-            for q in (rep[2] - 1e7, rep[2], rep[2] + 1e7)]
+    dist = [
+        crystal_fit.tensor_distance(qg, material.reduced_stiffness(given[0], given[1], q, q))
+        for q in (rep[2] - 1e7, rep[2], rep[2] + 1e7)
+    ]
     assert dist[1] < dist[0] and dist[1] < dist[2]
     assert model.constants["q_distance"] == pytest.approx(dist[1] / crystal_fit.tensor_norm(qg))
     assert model.constants["fit_residual_max"] < 1e-8
@@ -120,16 +132,18 @@ def test_best_non_negative_fit_where_no_exact_one_exists():
     best = nnls(a, b)[1] / np.linalg.norm(b)  # the unregularised minimum residual
     assert rel == pytest.approx(best, rel=1e-6)
     comp = crystal_fit.direction_basis(angles) @ x
-    assert np.linalg.norm(np.sqrt([1, 1, 6, 4, 4]) * (comp - crystal_fit.symmetric_components(t))) \
-        == pytest.approx(rel * np.linalg.norm(b), rel=1e-9)
+    assert np.linalg.norm(np.sqrt([1, 1, 6, 4, 4]) * (comp - crystal_fit.symmetric_components(t))) == pytest.approx(
+        rel * np.linalg.norm(b), rel=1e-9
+    )
 
 
 def test_lattice_direction_with_the_paper_q_reproduces_the_paper_law_stiffness():
     """At theta = 45 deg (a lattice direction) with Q12 = Q66 = Q22/3 the fitted law and the paper's
     two-family law give the same lattice stiffness, up to the paper lattice's own anisotropy (< 0.6 %)."""
     paper = build_model(case(GRAIN, **{"material.crystal": "paper", "grains.theta_deg": 45.0}))
-    fitted = build_model(case(GRAIN, **{"grains.theta_deg": 45.0, "material.q12": 10.328e9 / 3,
-                                        "material.q66": 10.328e9 / 3}))
+    fitted = build_model(
+        case(GRAIN, **{"grains.theta_deg": 45.0, "material.q12": 10.328e9 / 3, "material.q66": 10.328e9 / 3})
+    )
     assert fitted.constants["q_distance"] == 0.0
     b = paper.bonds
     c_paper = b.c_table[b.code[:, 10, 10]]
@@ -239,9 +253,19 @@ FRACTURE = Path(__file__).resolve().parents[1] / "cases" / "fracture.toml"
 
 
 def test_dynamic_fracture_with_the_fitted_law_balances_energy(tmp_path):
-    case_ = icepd.load_case(FRACTURE, ["grid.nx=50", "grid.ny=50", "solver.steps=300", "material.gbc=0.5",
-                                       "solver.history_every=20", "material.crystal=fitted",
-                                       "output.figures=false", "output.vtu=false"])
+    case_ = icepd.load_case(
+        FRACTURE,
+        [
+            "grid.nx=50",
+            "grid.ny=50",
+            "solver.steps=300",
+            "material.gbc=0.5",
+            "solver.history_every=20",
+            "material.crystal=fitted",
+            "output.figures=false",
+            "output.vtu=false",
+        ],
+    )
     result = icepd.run(case_, tmp_path / "frac")
     s = result.summary
     model = result.model
@@ -265,8 +289,10 @@ def test_validate_reports_both_laws_against_real_ice():
     from icepd.studies.validate import validate
 
     root = Path(__file__).resolve().parents[1]
-    case_ = icepd.load_case(root / "cases" / "single_grain.toml",
-                            ["grid.nx=40", "grid.ny=40", "material.crystal=fitted", "grains.theta_deg=30"])
+    case_ = icepd.load_case(
+        root / "cases" / "single_grain.toml",
+        ["grid.nx=40", "grid.ny=40", "material.crystal=fitted", "grains.theta_deg=30"],
+    )
     r = validate(case_, None, figures=False, refinement=False)
     ri = r["real_ice"]
     assert ri["q"] == [12.624e9, 10.328e9, *material.gammon_q()[2:]]
@@ -308,18 +334,31 @@ def test_paper_law_reproduces_the_fig16_table_exactly(n, gbc):
 def test_an_inexact_fit_is_reported_not_hidden():
     """A Q the 8 directions cannot match with c >= 0 at 13 deg: a warning, the misfit in info, no negative c."""
     with pytest.warns(UserWarning, match="best non-negative fit"):
-        model = build_model(case(GRAIN, **{"material.q11": 100e9, "material.q22": 1e9, "material.q12": 9e9,
-                                           "material.q66": 9e9, "grains.theta_deg": 13.0}))
+        model = build_model(
+            case(
+                GRAIN,
+                **{
+                    "material.q11": 100e9,
+                    "material.q22": 1e9,
+                    "material.q12": 9e9,
+                    "material.q66": 9e9,
+                    "grains.theta_deg": 13.0,
+                },
+            )
+        )
     assert model.constants["fit_residual_max"] > 1e-2
     assert info(model.case, model)["fit_residual_max"] == model.constants["fit_residual_max"]
     assert np.all(model.bonds.c_table >= 0)
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name,overrides,target_x,target_y", [
-    ("single_grain", ["grains.theta_deg=30"], 0.07, 0.02),  # measured 5.36 % / 1.88 %
-    ("polycrystal", [], 0.08, 0.03),                        # measured 5.09 % / 2.05 %
-])
+@pytest.mark.parametrize(
+    "name,overrides,target_x,target_y",
+    [
+        ("single_grain", ["grains.theta_deg=30"], 0.07, 0.02),  # measured 5.36 % / 1.88 %
+        ("polycrystal", [], 0.08, 0.03),  # measured 5.09 % / 2.05 %
+    ],
+)
 def test_issue_targets_against_real_ice_at_paper_resolution(name, overrides, target_x, target_y):
     """Issue 11's targets for the fitted law against the real-ice FEM (linear, 200 x 200); the paper law on
     the same plate is farther off (measured 52.0 % and 8.7 % in u_x). Full table: docs/validation.md."""
@@ -339,7 +378,9 @@ def test_validate_skips_a_law_that_cannot_take_the_case():
     from icepd.studies.validate import validate
 
     root = Path(__file__).resolve().parents[1]
-    case_ = icepd.load_case(root / "cases" / "single_grain.toml",
-                            ["grid.nx=20", "grid.ny=20", "material.crystal=fitted", "material.q11=9e9"])
+    case_ = icepd.load_case(
+        root / "cases" / "single_grain.toml",
+        ["grid.nx=20", "grid.ny=20", "material.crystal=fitted", "material.q11=9e9"],
+    )
     ri = validate(case_, None, figures=False, refinement=False)["real_ice"]
     assert set(ri["laws"]) == {"fitted"} and "material.q11" in ri["other_law_skipped"]

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 import icepd
-from icepd.model.bonds import KIND_GRAIN_BOUNDARY
 from icepd.analysis.metrics import crack_speeds, rayleigh_speed
 from icepd.model import build_model
+from icepd.model.bonds import KIND_GRAIN_BOUNDARY
 
 FRACTURE = Path(__file__).resolve().parents[1] / "cases" / "fracture.toml"
 
@@ -25,8 +25,16 @@ def test_fracture_case_end_to_end(tmp_path):
     out = tmp_path / "frac"
     result = icepd.run(case, out)
     s = json.loads((out / "summary.json").read_text())
-    for key in ("intergranular_fraction", "gb_bond_share", "damaged_area_fraction", "broken_bonds",
-                "max_crack_speed", "energy_balance_error", "wall_seconds", "bond_updates_per_second"):
+    for key in (
+        "intergranular_fraction",
+        "gb_bond_share",
+        "damaged_area_fraction",
+        "broken_bonds",
+        "max_crack_speed",
+        "energy_balance_error",
+        "wall_seconds",
+        "bond_updates_per_second",
+    ):
         assert key in s
     assert s["broken_bonds"] > 0 and 0 < s["gb_bond_share"] < 1
     assert s["energy_balance_error"] < 0.02
@@ -43,8 +51,15 @@ def test_fracture_case_end_to_end(tmp_path):
     assert np.count_nonzero(nofail_bonds & alive0) > 0
     with h5py.File(out / "result.h5") as f:
         h = f["history"]
-        for key in ("broken_grain_boundary", "broken_interior", "reaction_left_x", "reaction_right_x",
-                    "crack_extension_0", "crack_extension_1", "dissipated_energy"):
+        for key in (
+            "broken_grain_boundary",
+            "broken_interior",
+            "reaction_left_x",
+            "reaction_right_x",
+            "crack_extension_0",
+            "crack_extension_1",
+            "dissipated_energy",
+        ):
             assert len(h[key]) == len(h["time"])
         assert f["grain"].shape == f["damage"].shape
         assert len(f["grain_theta_snapped"]) == len(f["grain_seeds"]) == 170

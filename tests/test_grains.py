@@ -8,7 +8,14 @@ import os
 import numpy as np
 import pytest
 
-from icepd.model.grains import Polycrystal, load_grains_csv, make_polycrystal, polycrystal_from_arrays, save_grains_csv, single_grain
+from icepd.model.grains import (
+    Polycrystal,
+    load_grains_csv,
+    make_polycrystal,
+    polycrystal_from_arrays,
+    save_grains_csv,
+    single_grain,
+)
 
 PI = math.pi
 

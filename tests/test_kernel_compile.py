@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 
 from icepd.kernels import bond_force, jit
-from icepd.kernels.cache import compiled_kernels
 from icepd.kernels.bond_state import first_seen_classes
+from icepd.kernels.cache import compiled_kernels
 
 
 def test_nonlinear_run_compiles_only_the_nonlinear_pair_kernel(tmp_path):
@@ -69,6 +69,11 @@ def test_kernels_cached_is_false_on_an_empty_cache(tmp_path):
     import sys
 
     code = "from icepd.kernels.cache import kernels_cached; print(kernels_cached())"
-    out = subprocess.run([sys.executable, "-c", code], env=dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path)),
-                         capture_output=True, text=True, check=True).stdout.strip()
+    out = subprocess.run(
+        [sys.executable, "-c", code],
+        env=dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path)),
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout.strip()
     assert out == "False"

@@ -16,12 +16,22 @@ from icepd.model import bonds as bondlib
 from icepd.model import build_model
 
 ROOT = Path(__file__).resolve().parents[1]
-CASES = [("fracture.toml", ["grid.nx=60", "grid.ny=60"]),                     # paper law, notches, no-fail layers
-         ("fracture.toml", ["grid.nx=40", "grid.ny=40", "material.crystal=fitted"]),  # > 255 classes: uint16
-         ("notched_plate.toml", []), ("polycrystal.toml", ["grid.nx=50", "grid.ny=50"]),
-         ("fracture.toml", ["grid.nx=50", "grid.ny=50", "precrack.0.start=[3e-3, 7.5e-3]",  # horizontal, inside
-                            "precrack.0.end=[9e-3, 7.5e-3]"]),
-         ("ice_cylinder.toml", ["grid.nx=45", "grid.ny=30"])]
+CASES = [
+    ("fracture.toml", ["grid.nx=60", "grid.ny=60"]),  # paper law, notches, no-fail layers
+    ("fracture.toml", ["grid.nx=40", "grid.ny=40", "material.crystal=fitted"]),  # > 255 classes: uint16
+    ("notched_plate.toml", []),
+    ("polycrystal.toml", ["grid.nx=50", "grid.ny=50"]),
+    (
+        "fracture.toml",
+        [
+            "grid.nx=50",
+            "grid.ny=50",
+            "precrack.0.start=[3e-3, 7.5e-3]",  # horizontal, inside
+            "precrack.0.end=[9e-3, 7.5e-3]",
+        ],
+    ),
+    ("ice_cylinder.toml", ["grid.nx=45", "grid.ny=30"]),
+]
 
 
 def reference_bonds(model, law) -> bondlib.BondSet:
@@ -37,7 +47,9 @@ def reference_bonds(model, law) -> bondlib.BondSet:
 def test_offset_build_gives_the_codes_of_the_all_bonds_path(name, overrides, monkeypatch):
     laws = []
     original = bondlib.build_bonds
-    monkeypatch.setattr(bondlib, "build_bonds", lambda lat, law, *a, **k: laws.append(law) or original(lat, law, *a, **k))
+    monkeypatch.setattr(
+        bondlib, "build_bonds", lambda lat, law, *a, **k: laws.append(law) or original(lat, law, *a, **k)
+    )
     model = build_model(icepd.load_case(ROOT / "cases" / name, overrides))
     ref = reference_bonds(model, laws[0])
     b = model.bonds
@@ -67,8 +79,12 @@ def test_build_makes_no_per_bond_float_temporaries():
 def test_memory_estimate_and_build_peak_at_1000():
     """N = 1000 in a fresh process: the build's peak at most twice the solver's resident
     memory, and memory_bytes within 25% of the run's peak resident memory."""
-    proc = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "memory.py"), "--probe", "1000", "--steps", "10"],
-                          capture_output=True, text=True, timeout=600)
+    proc = subprocess.run(
+        [sys.executable, str(ROOT / "benchmarks" / "memory.py"), "--probe", "1000", "--steps", "10"],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert proc.returncode == 0, proc.stderr
     rec = json.loads(proc.stdout.strip().splitlines()[-1])
     assert rec["build_peak_bytes"] <= 2 * rec["solver_steady_bytes"]

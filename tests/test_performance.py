@@ -12,13 +12,13 @@ import numpy as np
 import pytest
 
 from conftest import PULLED, UNIAXIAL, make_case
-from icepd.model.bonds import damage
 from icepd.case import case_from_dict, load_case
 from icepd.cli import main
 from icepd.kernels import dispatch, numba_threads
 from icepd.kernels.bond_force import gather_forces, pair_forces
 from icepd.kernels.reference import bond_forces_numpy
 from icepd.model import build_model
+from icepd.model.bonds import damage
 from icepd.solvers import ForceField, solve_dynamic, solve_static
 from icepd.solvers.adr import fictitious_density
 from icepd.solvers.forces import codes_symmetric
@@ -48,8 +48,25 @@ def run_reference(model, u, linear, s0_table, ff, code=None):
     code = (model.bonds.initial_code if code is None else code).copy()
     fx, fy = np.zeros((ny, nx)), np.zeros((ny, nx))
     e, eb, nb = np.zeros(ny), np.zeros(ny), np.zeros(ny, dtype=np.int64)
-    bond_forces_numpy(u[0], u[1], code, ff.c_table, s0_table, ff.di, ff.dj, ff.xi_x, ff.xi_y, ff.xi_len,
-                      ff.weight_volume, linear, fx, fy, e, eb, nb)
+    bond_forces_numpy(
+        u[0],
+        u[1],
+        code,
+        ff.c_table,
+        s0_table,
+        ff.di,
+        ff.dj,
+        ff.xi_x,
+        ff.xi_y,
+        ff.xi_len,
+        ff.weight_volume,
+        linear,
+        fx,
+        fy,
+        e,
+        eb,
+        nb,
+    )
     return fx, fy, code, e, eb, nb
 
 
@@ -60,8 +77,22 @@ def run_kernel(kernel, model, u, linear, s0_table, ff, energy=True):
     e, eb, nb = np.zeros(ny), np.zeros(ny), np.zeros(ny, dtype=np.int64)
     common = (u[0], u[1], code, ff.c_table, s0_table, ff.di, ff.dj, ff.xi_x, ff.xi_y, ff.xi_len, ff.weight_volume)
     if kernel == "pair":
-        pair_forces(*common, ff.half, ff.opposite, linear, energy, fx, fy, escr, np.zeros((ny, nx)),
-                    np.zeros((ny, nx)), np.zeros((ny, nx), dtype=np.uint8), e, eb, nb)
+        pair_forces(
+            *common,
+            ff.half,
+            ff.opposite,
+            linear,
+            energy,
+            fx,
+            fy,
+            escr,
+            np.zeros((ny, nx)),
+            np.zeros((ny, nx)),
+            np.zeros((ny, nx), dtype=np.uint8),
+            e,
+            eb,
+            nb,
+        )
     else:
         gather_forces(*common, linear, energy, fx, fy, escr, e, eb, nb)
     return fx, fy, code, e, eb, nb
@@ -159,15 +190,38 @@ def reference_dynamic(model, dt, steps, linear, history_every):
     rows = [np.zeros(ny), np.zeros(ny), np.zeros(ny, dtype=np.int64)]
 
     def force():
-        bond_forces_numpy(u[0], u[1], code, ff.c_table, ff.s0_table, ff.di, ff.dj, ff.xi_x, ff.xi_y, ff.xi_len,
-                          ff.weight_volume, linear, f[0], f[1], *rows)
+        bond_forces_numpy(
+            u[0],
+            u[1],
+            code,
+            ff.c_table,
+            ff.s0_table,
+            ff.di,
+            ff.dj,
+            ff.xi_x,
+            ff.xi_y,
+            ff.xi_len,
+            ff.weight_volume,
+            linear,
+            f[0],
+            f[1],
+            *rows,
+        )
         return rows[0].sum() * volume, rows[1].sum() * volume, int(rows[2].sum()) // 2
 
     elastic, dissipated, broken = force()
     acc = np.where(free, (f + body) / rho, 0.0)
     kinetic = 0.5 * rho * volume * np.sum(np.where(free, v * v, 0))
-    work, hist = 0.0, {"elastic_energy": [elastic], "kinetic_energy": [kinetic], "external_work": [0.0],
-                       "dissipated_energy": [dissipated], "broken_bonds": [broken]}
+    work, hist = (
+        0.0,
+        {
+            "elastic_energy": [elastic],
+            "kinetic_energy": [kinetic],
+            "external_work": [0.0],
+            "dissipated_energy": [dissipated],
+            "broken_bonds": [broken],
+        },
+    )
     for step in range(1, steps + 1):
         v += 0.5 * dt * acc
         du = dt * v
@@ -181,9 +235,13 @@ def reference_dynamic(model, dt, steps, linear, history_every):
         acc = np.where(free, (f + body) / rho, 0.0)
         v += 0.5 * dt * acc
         if step % history_every == 0 or step == steps:
-            for key, val in (("elastic_energy", elastic), ("external_work", work), ("dissipated_energy", dissipated),
-                             ("broken_bonds", broken),
-                             ("kinetic_energy", 0.5 * rho * volume * np.sum(np.where(free, v * v, 0)))):
+            for key, val in (
+                ("elastic_energy", elastic),
+                ("external_work", work),
+                ("dissipated_energy", dissipated),
+                ("broken_bonds", broken),
+                ("kinetic_energy", 0.5 * rho * volume * np.sum(np.where(free, v * v, 0))),
+            ):
                 hist[key].append(val)
     return u, v, code, {k: np.asarray(x) for k, x in hist.items()}
 
@@ -269,8 +327,14 @@ def test_bench_quick_json(capsys):
     recs = json.loads(capsys.readouterr().out)
     assert [r["n"] for r in recs] == [40, 60]
     for r in recs:
-        for key in ("step_bond_updates_per_s", "adr_bond_updates_per_s", "numpy_bond_updates_per_s",
-                    "ms_per_step", "speedup_vs_numpy", "peak_rss_bytes"):
+        for key in (
+            "step_bond_updates_per_s",
+            "adr_bond_updates_per_s",
+            "numpy_bond_updates_per_s",
+            "ms_per_step",
+            "speedup_vs_numpy",
+            "peak_rss_bytes",
+        ):
             assert r[key] > 0, key
         assert r["numpy_matches"] and r["numpy_max_rel_diff"] < 1e-12
         assert r["bonds"] == r["bond_pairs"] * 2
@@ -309,8 +373,12 @@ def test_float32_kernel_is_close_to_float64():
 @pytest.mark.parametrize("linear", [False, True])
 def test_float32_solvers_track_float64(linear):
     model = build_model(make_case(PULLED))
-    runs = [solve_dynamic(model, dt=2e-9, steps=300, linear=linear, breaking=False, history_every=50, quiet=True,
-                          precision=p) for p in ("float64", "float32")]
+    runs = [
+        solve_dynamic(
+            model, dt=2e-9, steps=300, linear=linear, breaking=False, history_every=50, quiet=True, precision=p
+        )
+        for p in ("float64", "float32")
+    ]
     (u64, h64), (u32, h32) = ((r.u, r.history) for r in runs)
     assert np.abs(u32 - u64).max() < 1e-4 * np.abs(u64).max()
     balance = h32["kinetic_energy"] + h32["elastic_energy"] + h32["dissipated_energy"] - h32["external_work"]
@@ -321,8 +389,9 @@ def test_float32_solvers_track_float64(linear):
     # the residuals there differ by up to 2x between runs, and so do raw errors.)
     static = build_model(make_case(UNIAXIAL, **{"grid.nx": 24, "grid.ny": 24}))
     exact = solve_static(static, linear=linear, tolerance=1e-10, quiet=True).u
-    s64, s32 = (solve_static(static, linear=linear, tolerance=1e-5, quiet=True, precision=p)
-                for p in ("float64", "float32"))
+    s64, s32 = (
+        solve_static(static, linear=linear, tolerance=1e-5, quiet=True, precision=p) for p in ("float64", "float32")
+    )
     assert s32.converged
     err64, err32 = (np.abs(s.u - exact).max() / np.abs(exact).max() for s in (s64, s32))
     assert err32 / s32.residual < 2 * err64 / s64.residual
@@ -332,7 +401,6 @@ def test_float32_solvers_track_float64(linear):
 def test_fused_adr_sweep_equals_separate_passes(linear, monkeypatch):
     """One sweep per ADR iteration (update, forces, measure) gives the separate passes' result bit for bit."""
     import icepd.solvers.adr as adr
-
     from icepd.studies.bench import with_traction
 
     loaded = with_traction(fracture_model(30))

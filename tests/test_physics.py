@@ -87,8 +87,25 @@ def test_numba_kernel_matches_numpy_reference(linear):
         ny, nx = model.lattice.shape
         fx, fy = np.zeros((ny, nx)), np.zeros((ny, nx))
         e, eb, nb = np.zeros(ny), np.zeros(ny), np.zeros(ny, dtype=np.int64)
-        kernel(u[0], u[1], code, ff.c_table, s0, ff.di, ff.dj, ff.xi_x, ff.xi_y, ff.xi_len,
-               ff.weight_volume, linear, fx, fy, e, eb, nb)
+        kernel(
+            u[0],
+            u[1],
+            code,
+            ff.c_table,
+            s0,
+            ff.di,
+            ff.dj,
+            ff.xi_x,
+            ff.xi_y,
+            ff.xi_len,
+            ff.weight_volume,
+            linear,
+            fx,
+            fy,
+            e,
+            eb,
+            nb,
+        )
         outs.append((fx, fy, code, e, eb, nb))
     (fx, fy, code, e, eb, nb), (rfx, rfy, rcode, re, reb, rnb) = outs
     assert 0 < nb.sum() < np.count_nonzero(model.bonds.initial_code)  # some, not all, bonds broke
@@ -134,13 +151,20 @@ def test_velocity_ramp_moves_the_layer_by_the_integral_and_balances_energy():
     assert np.abs(balance).max() < 0.01 * h["external_work"].max() and h["external_work"].max() > 0
     for b in velocity_bcs:
         b["ramp"] = 0.0
-    step_start = [solve_dynamic(build_model(make_case(PULLED, **extra)), dt=2e-9, steps=50, quiet=True)
-                  for extra in ({"bc": bc}, {})]
+    step_start = [
+        solve_dynamic(build_model(make_case(PULLED, **extra)), dt=2e-9, steps=50, quiet=True)
+        for extra in ({"bc": bc}, {})
+    ]
     assert np.array_equal(step_start[0].u, step_start[1].u)
 
 
-@pytest.mark.parametrize("bad,message", [({"ramp": -1e-9}, "ramp: must be a finite time >= 0"),
-                                         ({"type": "fixed", "components": ["x"], "ramp": 1e-9}, "only for type = 'velocity'")])
+@pytest.mark.parametrize(
+    "bad,message",
+    [
+        ({"ramp": -1e-9}, "ramp: must be a finite time >= 0"),
+        ({"type": "fixed", "components": ["x"], "ramp": 1e-9}, "only for type = 'velocity'"),
+    ],
+)
 def test_bad_ramp_is_refused(bad, message):
     from icepd.case import CaseError
 

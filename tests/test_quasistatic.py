@@ -10,8 +10,8 @@ import pytest
 
 from icepd.case import CaseError, case_from_dict, load_case
 from icepd.cli import main as cli_main
-from icepd.model import build_model
 from icepd.driver.runner import run
+from icepd.model import build_model
 
 CASES = Path(__file__).resolve().parents[1] / "cases"
 E, GC = 9.584e9, 2.6182
@@ -46,10 +46,13 @@ def test_griffith_coarse():
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="measured 1.13x Griffith at delta = a/10 (1.129x at nx = 120, "
-                   "1.132x at nx = 124): the peak of brittle bonds on the m = 3 lattice exceeds LEFM (first "
-                   "bond failure at 1.04x, growth in jumps with arrests); the same with single-bond cascades; "
-                   "with delta = 4 dx it is 1.046x (next test); docs/strength.md 'Griffith'")
+@pytest.mark.xfail(
+    strict=True,
+    reason="measured 1.13x Griffith at delta = a/10 (1.129x at nx = 120, "
+    "1.132x at nx = 124): the peak of brittle bonds on the m = 3 lattice exceeds LEFM (first "
+    "bond failure at 1.04x, growth in jumps with arrests); the same with single-bond cascades; "
+    "with delta = 4 dx it is 1.046x (next test); docs/strength.md 'Griffith'",
+)
 def test_griffith_fine():
     """delta <= a / 10 (nx = 124: delta = 1.236 mm, a = 12.5 mm): within 10% of Griffith (Feddersen)."""
     case = center_crack(124)
@@ -205,16 +208,26 @@ def _qs_case(**changes):
     return data
 
 
-@pytest.mark.parametrize("changes, key", [
-    ({"bc": [{"type": "fixed", "edge": "bottom", "components": ["y"]},
-             {"type": "force", "region": {"box": [0.0, 0.02, 0.035, 0.04]}, "component": "y", "value": 10.0}]}, "bc"),
-    ({"solver.kinematics": "nonlinear"}, "solver.kinematics"),
-    ({"solver.load_steps": 0}, "solver.load_steps"),
-    ({"solver.precision": "float32"}, "solver.precision"),
-    ({"solver.break_band": 0.7}, "solver.break_band"),
-    ({"strength": {"measure": "three_point_bending"}}, "strength.span"),
-    ({"strength": {"measure": "tension", "span": 0.1}}, "strength.span"),
-])
+@pytest.mark.parametrize(
+    "changes, key",
+    [
+        (
+            {
+                "bc": [
+                    {"type": "fixed", "edge": "bottom", "components": ["y"]},
+                    {"type": "force", "region": {"box": [0.0, 0.02, 0.035, 0.04]}, "component": "y", "value": 10.0},
+                ]
+            },
+            "bc",
+        ),
+        ({"solver.kinematics": "nonlinear"}, "solver.kinematics"),
+        ({"solver.load_steps": 0}, "solver.load_steps"),
+        ({"solver.precision": "float32"}, "solver.precision"),
+        ({"solver.break_band": 0.7}, "solver.break_band"),
+        ({"strength": {"measure": "three_point_bending"}}, "strength.span"),
+        ({"strength": {"measure": "tension", "span": 0.1}}, "strength.span"),
+    ],
+)
 def test_bad_quasistatic_input_names_the_key(changes, key):
     with pytest.raises(CaseError) as err:
         case_from_dict(_qs_case(**changes))
@@ -222,10 +235,17 @@ def test_bad_quasistatic_input_names_the_key(changes, key):
 
 
 def test_quasistatic_without_displacement_control_message():
-    data = _qs_case(**{"bc": [{"type": "fixed", "edge": "bottom", "components": ["y"]},
-                              {"type": "traction", "edge": "top", "component": "y", "value": 1e6}]})
-    with pytest.raises(CaseError, match="quasi-static runs are displacement-controlled: add a \\[\\[bc\\]\\] "
-                                        "type = 'displacement'"):
+    data = _qs_case(
+        **{
+            "bc": [
+                {"type": "fixed", "edge": "bottom", "components": ["y"]},
+                {"type": "traction", "edge": "top", "component": "y", "value": 1e6},
+            ]
+        }
+    )
+    with pytest.raises(
+        CaseError, match="quasi-static runs are displacement-controlled: add a \\[\\[bc\\]\\] type = 'displacement'"
+    ):
         case_from_dict(data)
 
 
@@ -238,8 +258,9 @@ def test_velocity_condition_refused_in_quasistatic():
 
 def test_cli_exit_2_without_run_directory(tmp_path, capsys):
     out = tmp_path / "run"
-    status = cli_main(["run", str(CASES / "center_crack.toml"), "--set", "solver.kinematics=nonlinear",
-                       "--out", str(out)])
+    status = cli_main(
+        ["run", str(CASES / "center_crack.toml"), "--set", "solver.kinematics=nonlinear", "--out", str(out)]
+    )
     assert status == 2
     assert "solver.kinematics" in capsys.readouterr().err
     assert not out.exists()

@@ -12,14 +12,14 @@ import math
 import numpy as np
 import pytest
 
-from icepd.model.bonds import damage, neighbour_values
 from icepd.case import CaseError, case_from_dict
 from icepd.core.geometry import Circle, Polygon, polygon_self_intersection, rectangle
-from icepd.model.lattice import make_lattice
 from icepd.model import build_model
+from icepd.model.bonds import damage, neighbour_values
+from icepd.model.lattice import make_lattice
 
 L = 1.0e-3  # plate side (m)
-N = 30      # nodes a side
+N = 30  # nodes a side
 DX = L / N
 
 BASE = {
@@ -50,7 +50,9 @@ def lattice_with(shapes, n=N, layers=None):
 
 def inward_sign(vertices):
     """+1 for a counter-clockwise polygon (interior on the left of each edge), -1 for clockwise."""
-    twice_area = sum(vertices[i - 1][0] * vertices[i][1] - vertices[i][0] * vertices[i - 1][1] for i in range(len(vertices)))
+    twice_area = sum(
+        vertices[i - 1][0] * vertices[i][1] - vertices[i][0] * vertices[i - 1][1] for i in range(len(vertices))
+    )
     return 1.0 if twice_area > 0 else -1.0
 
 
@@ -126,36 +128,50 @@ def inside_convex(p, vertices, tol):
 # --------------------------------------------------------------------------- shapes
 
 
-@pytest.mark.parametrize("c, r, cut_between_existing", [
-    ((0.43 * L, 0.52 * L), 0.21 * L, 0),   # large: every crossing bond has a removed end
-    ((15 * DX, 15 * DX), 1.2 * DX, 32),    # small, at a cell corner: 4 nodes gone, 16 bonds across it
-])
+@pytest.mark.parametrize(
+    "c, r, cut_between_existing",
+    [
+        ((0.43 * L, 0.52 * L), 0.21 * L, 0),  # large: every crossing bond has a removed end
+        ((15 * DX, 15 * DX), 1.2 * DX, 32),  # small, at a cell corner: 4 nodes gone, 16 bonds across it
+    ],
+)
 def test_circle_hole_removes_the_nodes_inside_and_no_bond_crosses_it(c, r, cut_between_existing):
     lat = lattice_with((Circle(c, r),))
     x, y = lat.coordinates
     inside = np.hypot(x - c[0], y - c[1]) < r
     assert np.array_equal(lat.exists, ~inside)
     assert 0 < inside.sum() < N * N
-    ref = reference_bonds(lat, lambda a, b: circle_chord(a, b, c, r), lambda px, py: math.hypot(px - c[0], py - c[1]) < r)
+    ref = reference_bonds(
+        lat, lambda a, b: circle_chord(a, b, c, r), lambda px, py: math.hypot(px - c[0], py - c[1]) < r
+    )
     assert np.array_equal(lat.bond_exists, ref)
     # bonds between two existing nodes that pass through the hole (directed: both copies)
     both_exist = lat.exists[None] & neighbour_values(lat, lat.exists, fill=False)
     assert np.count_nonzero(both_exist & ~lat.bond_exists) == cut_between_existing
 
 
-@pytest.mark.parametrize("vertices", [
-    ((0.2 * L, 0.15 * L), (0.75 * L, 0.3 * L), (0.41 * L, 0.8 * L)),                       # triangle (ccw)
-    ((0.31 * L, 0.27 * L), (0.31 * L, 0.77 * L), (0.68 * L, 0.77 * L), (0.68 * L, 0.27 * L)),  # rectangle (cw)
-    tuple((L * (0.52 + 0.23 * math.cos(a)), L * (0.47 + 0.23 * math.sin(a)))            # 24-gon
-          for a in np.linspace(0.1, 0.1 + 2 * math.pi, 24, endpoint=False)),
-])
+@pytest.mark.parametrize(
+    "vertices",
+    [
+        ((0.2 * L, 0.15 * L), (0.75 * L, 0.3 * L), (0.41 * L, 0.8 * L)),  # triangle (ccw)
+        ((0.31 * L, 0.27 * L), (0.31 * L, 0.77 * L), (0.68 * L, 0.77 * L), (0.68 * L, 0.27 * L)),  # rectangle (cw)
+        tuple(
+            (L * (0.52 + 0.23 * math.cos(a)), L * (0.47 + 0.23 * math.sin(a)))  # 24-gon
+            for a in np.linspace(0.1, 0.1 + 2 * math.pi, 24, endpoint=False)
+        ),
+    ],
+)
 def test_convex_polygon_hole_matches_clipping_reference(vertices):
     lat = lattice_with((Polygon(vertices),))
     x, y = lat.coordinates
     tol = 1e-9 * lat.dx
-    inside = np.array([[inside_convex((x[i, j], y[i, j]), vertices, tol) for j in range(x.shape[1])] for i in range(x.shape[0])])
+    inside = np.array(
+        [[inside_convex((x[i, j], y[i, j]), vertices, tol) for j in range(x.shape[1])] for i in range(x.shape[0])]
+    )
     assert np.array_equal(lat.exists, ~inside)
-    ref = reference_bonds(lat, lambda a, b: convex_chord(a, b, vertices), lambda px, py: inside_convex((px, py), vertices, tol))
+    ref = reference_bonds(
+        lat, lambda a, b: convex_chord(a, b, vertices), lambda px, py: inside_convex((px, py), vertices, tol)
+    )
     assert np.array_equal(lat.bond_exists, ref)
 
 
@@ -199,8 +215,13 @@ def test_polygon_self_intersection():
 def test_hole_is_not_damage_and_grains_are_clipped():
     grains = {"count": 6, "seed": 3}
     plain = build_model(case_with(material={"model": "ice"}, grains=grains))
-    holed = build_model(case_with(material={"model": "ice"}, grains=grains,
-                                  cutout=[{"shape": "circle", "center": [0.5 * L, 0.5 * L], "radius": 0.2 * L}]))
+    holed = build_model(
+        case_with(
+            material={"model": "ice"},
+            grains=grains,
+            cutout=[{"shape": "circle", "center": [0.5 * L, 0.5 * L], "radius": 0.2 * L}],
+        )
+    )
     lat = holed.lattice
     assert lat.real.sum() < N * N
     # cut bonds are not damage: an intact plate with a hole has zero damage everywhere
@@ -239,8 +260,10 @@ def test_cell_mesh_has_the_shape_of_the_plate():
     centroids = p[:, t].mean(axis=1)
     assert np.allclose(centroids[0], x[lat.real]) and np.allclose(centroids[1], y[lat.real])
     corners = p[:, t]  # counter-clockwise cells of side dx
-    area = 0.5 * np.sum(corners[0] * np.roll(corners[1], -1, axis=0) - np.roll(corners[0], -1, axis=0) * corners[1], axis=0)
-    assert np.allclose(area, lat.dx ** 2)
+    area = 0.5 * np.sum(
+        corners[0] * np.roll(corners[1], -1, axis=0) - np.roll(corners[0], -1, axis=0) * corners[1], axis=0
+    )
+    assert np.allclose(area, lat.dx**2)
     assert p[1].min() == pytest.approx(0.0)  # virtual layers left out
 
 
@@ -284,8 +307,14 @@ def test_region_conditions_load_exactly_the_nodes_they_name():
     # no-fail: the displaced region by default, the force region not
     assert np.array_equal(loads.no_fail, ref_box)
     # a box edge exactly on a node column is inside (closed set)
-    on_column = build_model(case_with(bc=[BASE["bc"][0], {"type": "force", "region": {"box": [15.5 * DX, 16.5 * DX, 0, L]},
-                                                          "component": "y", "value": 1.0}])).loads.conditions[1]
+    on_column = build_model(
+        case_with(
+            bc=[
+                BASE["bc"][0],
+                {"type": "force", "region": {"box": [15.5 * DX, 16.5 * DX, 0, L]}, "component": "y", "value": 1.0},
+            ]
+        )
+    ).loads.conditions[1]
     assert on_column.mask.sum() == 2 * N
 
 
@@ -294,9 +323,16 @@ def test_force_condition_total_and_reaction_at_equilibrium():
     from icepd.solvers.forces import ForceField
 
     value = -3.0  # N, pulling down on a disc near the top; bottom edge clamped
-    bcs = [{"type": "fixed", "edge": "bottom", "components": ["x", "y"], "name": "base"},
-           {"type": "force", "region": {"disc": [0.5 * L, 0.8 * L, 0.12 * L]}, "component": "y", "value": value,
-            "name": "load"}]
+    bcs = [
+        {"type": "fixed", "edge": "bottom", "components": ["x", "y"], "name": "base"},
+        {
+            "type": "force",
+            "region": {"disc": [0.5 * L, 0.8 * L, 0.12 * L]},
+            "component": "y",
+            "value": value,
+            "name": "load",
+        },
+    ]
     case = case_with(bc=bcs, cutout=[{"shape": "circle", "center": [0.5 * L, 0.45 * L], "radius": 0.15 * L}])
     m = build_model(case)
     lat, loads = m.lattice, m.loads
@@ -315,9 +351,11 @@ def test_force_condition_total_and_reaction_at_equilibrium():
 
 
 def test_displacement_edge_uses_virtual_layers():
-    bcs = [{"type": "fixed", "edge": "bottom", "components": ["y"]},
-           {"type": "displacement", "edge": "top", "component": "y", "value": 2e-6},
-           {"type": "force", "edge": "right", "component": "x", "value": 1.0}]
+    bcs = [
+        {"type": "fixed", "edge": "bottom", "components": ["y"]},
+        {"type": "displacement", "edge": "top", "component": "y", "value": 2e-6},
+        {"type": "force", "edge": "right", "component": "x", "value": 1.0},
+    ]
     m = build_model(case_with(bc=bcs))
     lat, loads = m.lattice, m.loads
     top = lat.layer_mask("top")
@@ -335,37 +373,102 @@ def test_displacement_edge_uses_virtual_layers():
 CIRCLE = {"shape": "circle", "center": [0.5 * L, 0.5 * L], "radius": 0.2 * L}
 
 
-@pytest.mark.parametrize("parts, key", [
-    ({"bc": [BASE["bc"][0], {"type": "force", "region": {"box": [2 * L, 3 * L, 0, L]}, "component": "y", "value": 1.0}]},
-     "bc.1.region: selects no node of the plate"),
-    ({"bc": [BASE["bc"][0], {"type": "force", "region": {"disc": [0.5 * L, 0.5 * L, 0.1 * L]}, "component": "y",
-                              "value": 1.0}], "cutout": [CIRCLE]},
-     "bc.1.region: selects no node of the plate"),  # a region inside the hole
-    ({"cutout": [{"shape": "rectangle", "xmin": -1.0, "xmax": 1.0, "ymin": -1.0, "ymax": 1.0}]}, "cutout: "),
-    ({"cutout": [CIRCLE, {"shape": "circle", "center": [5 * L, 5 * L], "radius": 0.1 * L}]}, "cutout.1: removes no node"),
-    ({"bc": [BASE["bc"][0], {"type": "fixed", "region": {"box": [0.5 * L, 0.4 * L, 0, L]}}, BASE["bc"][1]]},
-     "bc.1.region.box: need xmin < xmax"),
-    ({"cutout": [{"shape": "circle", "center": [0.5 * L, 0.5 * L], "radius": -1e-4}]}, "cutout.0.radius: must be > 0"),
-    ({"bc": [BASE["bc"][0], {"type": "force", "region": {"disc": [0.5 * L, 0.5 * L, -1e-4]}, "component": "y",
-                              "value": 1.0}]}, "bc.1.region.disc: the radius r must be > 0"),
-    ({"cutout": [{"shape": "polygon", "vertices": [[0, 0], [L, L]]}]}, "cutout.0.vertices: a polygon needs at least 3"),
-    ({"cutout": [{"shape": "polygon", "vertices": [[0, 0], [L, L], [L, 0], [0, L]]}]}, "cutout.0.vertices: the polygon intersects"),
-    ({"cutout": [{"shape": "circle", "center": [0.5 * L, 0.5 * L]}]}, "cutout.0.radius: required"),
-    ({"cutout": [dict(CIRCLE, xmin=0.0)]}, "cutout.0.xmin: not a key of shape = 'circle'"),
-    ({"bc": [{"type": "fixed", "edge": "bottom", "region": {"box": [0, L, 0, 0.1 * L]}}, BASE["bc"][1]]},
-     "bc.0: give exactly one of bc.0.edge"),
-    ({"bc": [BASE["bc"][1], {"type": "velocity", "component": "y", "value": 1.0}]}, "bc.1: give exactly one of"),
-    ({"bc": [BASE["bc"][0], {"type": "traction", "region": {"box": [0, L, 0, L]}, "component": "y", "value": 1.0}]},
-     "bc.1.region: type = 'traction' acts on an edge"),
-    ({"bc": [BASE["bc"][0], {"type": "force", "region": {"sphere": [0, 0, 1]}, "component": "y", "value": 1.0}]},
-     "bc.1.region: expected one key"),
-    ({"bc": [dict(BASE["bc"][0], name="a"), dict(BASE["bc"][1], name="a")]}, "bc.1.name: 'a' is already"),
-    ({"bc": [BASE["bc"][0], {"type": "displacement", "edge": "top", "component": "y", "value": 1e-6}, BASE["bc"][1]],
-      "solver": {"kind": "dynamic", "dt": 1e-9, "steps": 10}}, "bc.1.type: 'displacement' is not supported"),
-    ({"bc": [BASE["bc"][0], {"type": "displacement", "region": {"box": [0, L, 0.9 * L, L]}, "component": "y"},
-             BASE["bc"][1]]},
-     "bc.1.value: required for type = 'displacement' (m)"),
-])
+@pytest.mark.parametrize(
+    "parts, key",
+    [
+        (
+            {
+                "bc": [
+                    BASE["bc"][0],
+                    {"type": "force", "region": {"box": [2 * L, 3 * L, 0, L]}, "component": "y", "value": 1.0},
+                ]
+            },
+            "bc.1.region: selects no node of the plate",
+        ),
+        (
+            {
+                "bc": [
+                    BASE["bc"][0],
+                    {"type": "force", "region": {"disc": [0.5 * L, 0.5 * L, 0.1 * L]}, "component": "y", "value": 1.0},
+                ],
+                "cutout": [CIRCLE],
+            },
+            "bc.1.region: selects no node of the plate",
+        ),  # a region inside the hole
+        ({"cutout": [{"shape": "rectangle", "xmin": -1.0, "xmax": 1.0, "ymin": -1.0, "ymax": 1.0}]}, "cutout: "),
+        (
+            {"cutout": [CIRCLE, {"shape": "circle", "center": [5 * L, 5 * L], "radius": 0.1 * L}]},
+            "cutout.1: removes no node",
+        ),
+        (
+            {"bc": [BASE["bc"][0], {"type": "fixed", "region": {"box": [0.5 * L, 0.4 * L, 0, L]}}, BASE["bc"][1]]},
+            "bc.1.region.box: need xmin < xmax",
+        ),
+        (
+            {"cutout": [{"shape": "circle", "center": [0.5 * L, 0.5 * L], "radius": -1e-4}]},
+            "cutout.0.radius: must be > 0",
+        ),
+        (
+            {
+                "bc": [
+                    BASE["bc"][0],
+                    {"type": "force", "region": {"disc": [0.5 * L, 0.5 * L, -1e-4]}, "component": "y", "value": 1.0},
+                ]
+            },
+            "bc.1.region.disc: the radius r must be > 0",
+        ),
+        (
+            {"cutout": [{"shape": "polygon", "vertices": [[0, 0], [L, L]]}]},
+            "cutout.0.vertices: a polygon needs at least 3",
+        ),
+        (
+            {"cutout": [{"shape": "polygon", "vertices": [[0, 0], [L, L], [L, 0], [0, L]]}]},
+            "cutout.0.vertices: the polygon intersects",
+        ),
+        ({"cutout": [{"shape": "circle", "center": [0.5 * L, 0.5 * L]}]}, "cutout.0.radius: required"),
+        ({"cutout": [dict(CIRCLE, xmin=0.0)]}, "cutout.0.xmin: not a key of shape = 'circle'"),
+        (
+            {"bc": [{"type": "fixed", "edge": "bottom", "region": {"box": [0, L, 0, 0.1 * L]}}, BASE["bc"][1]]},
+            "bc.0: give exactly one of bc.0.edge",
+        ),
+        ({"bc": [BASE["bc"][1], {"type": "velocity", "component": "y", "value": 1.0}]}, "bc.1: give exactly one of"),
+        (
+            {
+                "bc": [
+                    BASE["bc"][0],
+                    {"type": "traction", "region": {"box": [0, L, 0, L]}, "component": "y", "value": 1.0},
+                ]
+            },
+            "bc.1.region: type = 'traction' acts on an edge",
+        ),
+        (
+            {"bc": [BASE["bc"][0], {"type": "force", "region": {"sphere": [0, 0, 1]}, "component": "y", "value": 1.0}]},
+            "bc.1.region: expected one key",
+        ),
+        ({"bc": [dict(BASE["bc"][0], name="a"), dict(BASE["bc"][1], name="a")]}, "bc.1.name: 'a' is already"),
+        (
+            {
+                "bc": [
+                    BASE["bc"][0],
+                    {"type": "displacement", "edge": "top", "component": "y", "value": 1e-6},
+                    BASE["bc"][1],
+                ],
+                "solver": {"kind": "dynamic", "dt": 1e-9, "steps": 10},
+            },
+            "bc.1.type: 'displacement' is not supported",
+        ),
+        (
+            {
+                "bc": [
+                    BASE["bc"][0],
+                    {"type": "displacement", "region": {"box": [0, L, 0.9 * L, L]}, "component": "y"},
+                    BASE["bc"][1],
+                ]
+            },
+            "bc.1.value: required for type = 'displacement' (m)",
+        ),
+    ],
+)
 def test_bad_input_names_the_key(parts, key):
     with pytest.raises(CaseError) as err:
         case_with(**parts)
@@ -373,9 +476,11 @@ def test_bad_input_names_the_key(parts, key):
 
 
 def test_overlapping_prescriptions_are_an_error():
-    bcs = [{"type": "fixed", "region": {"box": [0, L, 0, 0.2 * L]}, "components": ["y"]},
-           {"type": "displacement", "region": {"box": [0, L, 0.1 * L, 0.3 * L]}, "component": "y", "value": 1e-6},
-           BASE["bc"][1]]
+    bcs = [
+        {"type": "fixed", "region": {"box": [0, L, 0, 0.2 * L]}, "components": ["y"]},
+        {"type": "displacement", "region": {"box": [0, L, 0.1 * L, 0.3 * L]}, "component": "y", "value": 1e-6},
+        BASE["bc"][1],
+    ]
     with pytest.raises(CaseError, match=r"bc\.1: prescribes u_y of nodes that bc\.0 \(fixed\) also prescribes"):
         build_model(case_with(bc=bcs))
 
@@ -398,10 +503,19 @@ def test_cli_run_refuses_an_empty_region(tmp_path, capsys):
 def test_region_round_trips_through_the_resolved_case():
     from icepd.case import load_case
 
-    bcs = [BASE["bc"][0], {"type": "force", "region": {"disc": [0.5 * L, 0.9 * L, 0.1 * L]}, "component": "y",
-                           "value": 1.0, "name": "nose"}]
-    case = case_with(bc=bcs, cutout=[CIRCLE, {"shape": "polygon", "vertices": [[0, 0.2 * L], [0.1 * L, 0.25 * L],
-                                                                                [0, 0.3 * L]]}])
+    bcs = [
+        BASE["bc"][0],
+        {
+            "type": "force",
+            "region": {"disc": [0.5 * L, 0.9 * L, 0.1 * L]},
+            "component": "y",
+            "value": 1.0,
+            "name": "nose",
+        },
+    ]
+    case = case_with(
+        bc=bcs, cutout=[CIRCLE, {"shape": "polygon", "vertices": [[0, 0.2 * L], [0.1 * L, 0.25 * L], [0, 0.3 * L]]}]
+    )
     import tempfile
     from pathlib import Path
 
@@ -437,14 +551,21 @@ def test_clip_outside_keeps_exactly_the_parts_outside():
 
 def test_setup_and_run_figures_with_holes_and_grains(tmp_path):
     pytest.importorskip("matplotlib")
-    from icepd.figures.run import plot_run_dir, plot_setup
     from icepd.driver.runner import run
+    from icepd.figures.run import plot_run_dir, plot_setup
 
-    bcs = [{"type": "fixed", "region": {"disc": [0.1 * L, 0.0, 0.1 * L]}, "components": ["x", "y"], "name": "support"},
-           {"type": "fixed", "region": {"disc": [0.9 * L, 0.0, 0.1 * L]}, "components": ["y"]},
-           {"type": "force", "region": {"box": [0.4 * L, 0.6 * L, 0.9 * L, L]}, "component": "y", "value": -1.0}]
-    case = case_with(bc=bcs, cutout=[CIRCLE], material={"model": "ice"}, grains={"count": 5, "seed": 2},
-                     solver={"kind": "static", "kinematics": "linear", "tolerance": 1e-5})
+    bcs = [
+        {"type": "fixed", "region": {"disc": [0.1 * L, 0.0, 0.1 * L]}, "components": ["x", "y"], "name": "support"},
+        {"type": "fixed", "region": {"disc": [0.9 * L, 0.0, 0.1 * L]}, "components": ["y"]},
+        {"type": "force", "region": {"box": [0.4 * L, 0.6 * L, 0.9 * L, L]}, "component": "y", "value": -1.0},
+    ]
+    case = case_with(
+        bc=bcs,
+        cutout=[CIRCLE],
+        material={"model": "ice"},
+        grains={"count": 5, "seed": 2},
+        solver={"kind": "static", "kinematics": "linear", "tolerance": 1e-5},
+    )
     model = build_model(case)
     path = plot_setup(model, tmp_path / "setup.png")
     assert path.stat().st_size > 10_000
@@ -464,9 +585,16 @@ def test_fem_validation_refuses_cutouts():
 def test_dynamic_run_with_a_driven_region_records_its_reaction():
     from icepd.driver.runner import run
 
-    bcs = [{"type": "fixed", "edge": "bottom", "components": ["x", "y"]},
-           {"type": "velocity", "region": {"box": [0.3 * L, 0.7 * L, 0.9 * L, L]}, "component": "y", "value": 0.5,
-            "name": "grip"}]
+    bcs = [
+        {"type": "fixed", "edge": "bottom", "components": ["x", "y"]},
+        {
+            "type": "velocity",
+            "region": {"box": [0.3 * L, 0.7 * L, 0.9 * L, L]},
+            "component": "y",
+            "value": 0.5,
+            "name": "grip",
+        },
+    ]
     case = case_with(bc=bcs, cutout=[CIRCLE], solver={"kind": "dynamic", "dt": 2e-9, "steps": 40, "history_every": 10})
     result = run(case)
     grip = result.model.loads.condition("grip")
@@ -482,8 +610,10 @@ def test_dynamic_run_with_a_driven_region_records_its_reaction():
 
 
 def test_force_on_prescribed_nodes_is_an_error():
-    bcs = [{"type": "fixed", "region": {"box": [0, L, 0.8 * L, L]}, "components": ["y"]},
-           {"type": "force", "region": {"box": [0.4 * L, 0.6 * L, 0.9 * L, L]}, "component": "y", "value": 1.0}]
+    bcs = [
+        {"type": "fixed", "region": {"box": [0, L, 0.8 * L, L]}, "components": ["y"]},
+        {"type": "force", "region": {"box": [0.4 * L, 0.6 * L, 0.9 * L, L]}, "component": "y", "value": 1.0},
+    ]
     with pytest.raises(CaseError, match=r"bc\.1: loads nodes whose u_y another condition prescribes"):
         build_model(case_with(bc=bcs))
     bcs[1]["component"] = "x"  # another component: fine

@@ -15,7 +15,7 @@ CASE = Path(__file__).resolve().parents[1] / "cases" / "fracture.toml"
 def sweep_file(tmp_path, nx_values, extra=""):
     text = f"""
 case = "{CASE}"
-out = "{tmp_path / 'sweep'}"
+out = "{tmp_path / "sweep"}"
 [parameters]
 "material.gbc" = [0.5, 2.0]
 "grid.nx" = {nx_values}
@@ -57,7 +57,7 @@ def test_sweep_runs_restarts_and_isolates_failures(tmp_path):
 
 
 def test_bad_sweep_file(tmp_path, capsys):
-    path = sweep_file(tmp_path, "[24]", extra='[bogus]\nx = 1\n')
+    path = sweep_file(tmp_path, "[24]", extra="[bogus]\nx = 1\n")
     with pytest.raises(CaseError, match="bogus"):
         load_sweep(path)
     assert main(["sweep", str(path)]) == 2

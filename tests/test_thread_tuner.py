@@ -112,8 +112,9 @@ def test_static_switching_threads_same_result(monkeypatch):
     import icepd.solvers.adr as adr
 
     case = icepd.load_case(ROOT / "cases" / "uniaxial.toml", ["grid.nx=100", "grid.ny=100"])
-    a, b = _with_each_tuner(monkeypatch, adr, lambda: solve_static(build_model(case), max_iterations=300,
-                                                                    tolerance=1e-12, quiet=True))
+    a, b = _with_each_tuner(
+        monkeypatch, adr, lambda: solve_static(build_model(case), max_iterations=300, tolerance=1e-12, quiet=True)
+    )
     assert set(b.thread_steps) == {1, 2}
     assert np.array_equal(a.u, b.u)
 

@@ -60,8 +60,17 @@ def test_single_grain_coarse(tmp_path):
 
 def test_double_grain_coarse_through_the_cli(tmp_path, capsys):
     out = tmp_path / "dg"
-    argv = ["validate", str(CASES / "double_grain.toml"), "--set", "grid.nx=60", "--set", "grid.ny=30",
-            "--out", str(out), "--quiet"]
+    argv = [
+        "validate",
+        str(CASES / "double_grain.toml"),
+        "--set",
+        "grid.nx=60",
+        "--set",
+        "grid.ny=30",
+        "--out",
+        str(out),
+        "--quiet",
+    ]
     assert main(argv) == 0
     printed = capsys.readouterr().out
     assert "u_x: rel. L2 error" in printed and "u_y: rel. L2 error" in printed
@@ -89,23 +98,29 @@ def test_fem_material_is_the_snapped_pd_material():
     from icepd.core.material import reduced_stiffness, rotated_stiffness
 
     for g in np.unique(grains)[:10]:
-        expected = rotated_stiffness(reduced_stiffness(k["q11"], k["q22"], k["q12"], k["q12"]),
-                                     model.grain_theta_snapped[g])
+        expected = rotated_stiffness(
+            reduced_stiffness(k["q11"], k["q22"], k["q12"], k["q12"]), model.grain_theta_snapped[g]
+        )
         assert np.allclose(q[grains == g], expected)
     # snapping matters: for a grain that was snapped the raw angle would give another stiffness
     q0 = reduced_stiffness(k["q11"], k["q22"], k["q12"], k["q12"])
     moved = np.flatnonzero(~np.isclose(model.grain_theta_snapped, model.polycrystal.theta))
     assert len(moved) > 50
     g = int(moved[0])
-    assert not np.allclose(rotated_stiffness(q0, model.polycrystal.theta[g]), rotated_stiffness(q0, model.grain_theta_snapped[g]))
+    assert not np.allclose(
+        rotated_stiffness(q0, model.polycrystal.theta[g]), rotated_stiffness(q0, model.grain_theta_snapped[g])
+    )
 
 
-@pytest.mark.parametrize(("overrides", "message"), [
-    (["solver.kind=dynamic", "solver.dt=1e-10", "solver.steps=10"], "static"),
-    (["bc.0.components=['y']"], "clamped"),
-    (["bc.1.edge=bottom"], "top"),
-    (["bc.1.component=x"], "top"),
-])
+@pytest.mark.parametrize(
+    ("overrides", "message"),
+    [
+        (["solver.kind=dynamic", "solver.dt=1e-10", "solver.steps=10"], "static"),
+        (["bc.0.components=['y']"], "clamped"),
+        (["bc.1.edge=bottom"], "top"),
+        (["bc.1.component=x"], "top"),
+    ],
+)
 def test_cases_the_fem_cannot_solve_are_refused(overrides, message):
     case = load("single_grain", "grid.nx=20", "grid.ny=20", *overrides)
     with pytest.raises(CaseError, match=message):
@@ -133,14 +148,18 @@ def test_isotropic_plate_and_cauchy_born_reference():
     linear case) agrees with the Q-based FEM to the lattice's anisotropy (about 1 %)."""
     from icepd.case import case_from_dict
 
-    case = case_from_dict({
-        "plate": {"lx": 1.2e-3, "ly": 1.2e-3, "thickness": 1.0e-3},
-        "grid": {"nx": 30, "ny": 30},
-        "material": {"model": "isotropic", "E": 9.584e9},
-        "solver": {"kind": "static", "kinematics": "linear", "tolerance": 1e-7},
-        "bc": [{"type": "fixed", "edge": "bottom", "components": ["x", "y"]},
-               {"type": "traction", "edge": "top", "component": "y", "value": 10.0e6}],
-    })
+    case = case_from_dict(
+        {
+            "plate": {"lx": 1.2e-3, "ly": 1.2e-3, "thickness": 1.0e-3},
+            "grid": {"nx": 30, "ny": 30},
+            "material": {"model": "isotropic", "E": 9.584e9},
+            "solver": {"kind": "static", "kinematics": "linear", "tolerance": 1e-7},
+            "bc": [
+                {"type": "fixed", "edge": "bottom", "components": ["x", "y"]},
+                {"type": "traction", "edge": "top", "component": "y", "value": 10.0e6},
+            ],
+        }
+    )
     report = validate(case, None, cauchy_born=True, refinement=False)
     assert "refinement" not in report["fem"]
     # measured 9.2 % and 7.3 % at 30 x 30 (delta = 0.1 L: boundary layers)
@@ -155,9 +174,9 @@ def test_isotropic_plate_and_cauchy_born_reference():
 def test_cauchy_born_newton_reproduces_geometric_nonlinearity():
     """Coarse single grain: the Cauchy-Born FEM converges quadratically (4 Newton steps) and
     differs from the linear FEM by the geometric nonlinearity (measured u_x 12.6 %, u_y 2.3 %)."""
+    from icepd.analysis.cauchy_born import solve_cauchy_born
     from icepd.model import build_model
     from icepd.studies.validate import _solve_fem, field_errors
-    from icepd.analysis.cauchy_born import solve_cauchy_born
 
     case = load("single_grain", "grid.nx=30", "grid.ny=30", "solver.kinematics=nonlinear")
     model = build_model(case)
@@ -203,8 +222,7 @@ def test_paper_resolution(tmp_path, name, kinematics):
     against the geometrically nonlinear Cauchy-Born FEM (measured 1.00-1.21 % u_x, 1.01-1.17 % u_y)."""
     ux_bound, uy_bound = PAPER[name, kinematics]
     nonlinear = kinematics == "nonlinear"
-    report = validate(load(name, f"solver.kinematics={kinematics}"), tmp_path / name, quiet=True,
-                      cauchy_born=nonlinear)
+    report = validate(load(name, f"solver.kinematics={kinematics}"), tmp_path / name, quiet=True, cauchy_born=nonlinear)
     assert report["pd"]["converged"]
     assert report["fem"]["refinement"]["u_x"] < 5e-3 and report["fem"]["refinement"]["u_y"] < 1e-3
     assert report["u_x"]["rel_l2"] <= ux_bound

@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 
 import icepd
+from icepd.driver.warm_up import ZeroForceField, needs_warm_up, run_kernels
 from icepd.model import build_model
 from icepd.solvers.explicit import solve_dynamic
-from icepd.driver.warm_up import ZeroForceField, needs_warm_up, run_kernels
 
 ROOT = Path(__file__).resolve().parents[1]
 SMALL = ["grid.nx=30", "grid.ny=30", "solver.steps=20"]
@@ -41,9 +41,19 @@ print(compiled_kernels(t0, t1), compiled_kernels(t1, t2), compiled_kernels(t2))
 def test_warm_up_leaves_only_the_force_kernel(tmp_path, extra):
     env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"))
     args = [str(ROOT / "cases" / "fracture.toml"), *SMALL, *extra]
-    warm = subprocess.run([sys.executable, "-c", "import sys, icepd; from icepd.driver.warm_up import warm_up; "
-                           "print(warm_up(icepd.load_case(sys.argv[1], sys.argv[2:])))", *args],
-                          env=env, capture_output=True, text=True, check=True)
+    warm = subprocess.run(
+        [
+            sys.executable,
+            "-c",
+            "import sys, icepd; from icepd.driver.warm_up import warm_up; "
+            "print(warm_up(icepd.load_case(sys.argv[1], sys.argv[2:])))",
+            *args,
+        ],
+        env=env,
+        capture_output=True,
+        text=True,
+        check=True,
+    )
     assert "compiled" in warm.stdout
     out = subprocess.run([sys.executable, "-c", RUN_SIDE, *args], env=env, capture_output=True, text=True, check=True)
     in_build, in_force, in_run = map(int, out.stdout.split())

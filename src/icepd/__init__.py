@@ -30,6 +30,13 @@ __version__ = "0.1.0"
 
 __all__ = ["Case", "CaseError", "load_case", "run", "info", "__version__"]
 
-__getattr__, __dir__ = lazy_face(__name__, {"Case": "icepd.case", "CaseError": "icepd.case",
-                                            "load_case": "icepd.case", "run": "icepd.driver.runner",
-                                            "info": "icepd.driver.runner"})
+__getattr__, __dir__ = lazy_face(
+    __name__,
+    {
+        "Case": "icepd.case",
+        "CaseError": "icepd.case",
+        "load_case": "icepd.case",
+        "run": "icepd.driver.runner",
+        "info": "icepd.driver.runner",
+    },
+)

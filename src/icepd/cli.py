@@ -22,8 +22,14 @@ OPTIONAL_MODULES = {"skfem": "icepd[fem]", "dask": "icepd[sweep]", "distributed"
 
 def _case_args(p: argparse.ArgumentParser, optional: bool = False) -> None:
     p.add_argument("case", help="case file (TOML)", **({"nargs": "?"} if optional else {}))
-    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a case value, e.g. --set grid.nx=100 (repeatable)")
+    p.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a case value, e.g. --set grid.nx=100 (repeatable)",
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -34,8 +40,11 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("run", help="run a case and write a run directory")
     _case_args(p, optional=True)
     p.add_argument("--out", help="run directory (default runs/CASE_NAME)")
-    p.add_argument("--resume", metavar="RUN_DIR", help="continue a stopped run from its checkpoint (the --out it "
-                   "was given; the case comes from the checkpoint)")
+    p.add_argument(
+        "--resume",
+        metavar="RUN_DIR",
+        help="continue a stopped run from its checkpoint (the --out it was given; the case comes from the checkpoint)",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--no-figures", action="store_true", help="skip PNG figures")
     p.add_argument("--overwrite", action="store_true", help="replace an existing run directory (atomically, once done)")
@@ -72,11 +81,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quick", action="store_true", help="small sizes, few steps")
     p.add_argument("--json", action="store_true")
     p.add_argument("--sizes", type=int, nargs="+", help="grid sizes N (default 100 200 400)")
-    p.add_argument("--quasistatic", action="store_true",
-                   help="the quasi-static strength tests instead: centre crack (N x N, default 100 200) to complete "
-                        "failure and the three-point bending beam")
-    p.add_argument("--cascade", choices=("global", "local"), default="global",
-                   help="--quasistatic: how snap-back rounds re-equilibrate (solver.cascade)")
+    p.add_argument(
+        "--quasistatic",
+        action="store_true",
+        help="the quasi-static strength tests instead: centre crack (N x N, default 100 200) to complete "
+        "failure and the three-point bending beam",
+    )
+    p.add_argument(
+        "--cascade",
+        choices=("global", "local"),
+        default="global",
+        help="--quasistatic: how snap-back rounds re-equilibrate (solver.cascade)",
+    )
     return parser
 
 
@@ -97,8 +113,8 @@ def _announce_compile(quiet: bool, case) -> None:
     if quiet:
         return
     if case.solver.kind == "dynamic" and not case.indenter:
-        from icepd.kernels.cache import has_current_entry
         from icepd.driver.warm_up import run_kernels
+        from icepd.kernels.cache import has_current_entry
 
         cold = not all(has_current_entry(k) for k in run_kernels(case))
     else:
@@ -110,10 +126,10 @@ def _announce_compile(quiet: bool, case) -> None:
 
 
 def cmd_run(args) -> int:
+    from icepd.case import CaseError
     from icepd.driver.background import start_background
     from icepd.driver.resume import resume_case
     from icepd.solvers import checkpoint
-    from icepd.case import CaseError
 
     if args.resume:
         out = Path(args.resume)
@@ -128,10 +144,10 @@ def cmd_run(args) -> int:
         _refuse_stopped_run(out, getattr(args, "overwrite", False))
         check_out_dir(out, args.overwrite)
     args.background = start_background(case, figures=case.output.figures and not args.no_figures)
-    from icepd.model import build_model
     from icepd.driver.runner import run
-    from icepd.solvers.explicit import check_time_step
     from icepd.driver.warm_up import start_warm_up
+    from icepd.model import build_model
+    from icepd.solvers.explicit import check_time_step
 
     start_warm_up(case, args.background)  # a cold cache: the node kernels compile there meanwhile
     model = build_model(case)
@@ -142,8 +158,15 @@ def cmd_run(args) -> int:
         step = checkpoint.read_meta(checkpoint.checkpoint_path(out))["step"]
         print(f"resuming {out} after step {step} of {case.solver.steps}", file=sys.stderr, flush=True)
     try:
-        result = run(case, out, quiet=args.quiet, model=model, figures=not args.no_figures, resume=bool(args.resume),
-                     background=args.background)
+        result = run(
+            case,
+            out,
+            quiet=args.quiet,
+            model=model,
+            figures=not args.no_figures,
+            resume=bool(args.resume),
+            background=args.background,
+        )
     except checkpoint.Interrupted as stop:
         print(f"icepd: {stop}\n  resume with: {stop.resume_command()}", file=sys.stderr, flush=True)
         return checkpoint.EXIT_INTERRUPTED
@@ -156,16 +179,20 @@ def cmd_run(args) -> int:
         for line in report_lines(s):
             print(f"  {line}")
     else:
-        print(f"  {s['steps']} steps of {s['dt']:.3g} s, {s['broken_bonds']} bonds broken, "
-              f"energy balance error {s['energy_balance_error']:.2e}")
+        print(
+            f"  {s['steps']} steps of {s['dt']:.3g} s, {s['broken_bonds']} bonds broken, "
+            f"energy balance error {s['energy_balance_error']:.2e}"
+        )
         for key in ("intergranular_fraction", "damaged_area_fraction", "gb_bond_share"):
             if key in s and s[key] is not None:
                 print(f"  {key.replace('_', ' ')}: {s[key]:.4g}")
         _print_crack_speeds(s)
     if "compile_seconds" in s:
         print(f"  compile: {s['compile_seconds']:.1f} s (numba kernels compiled, or loaded from numba's cache)")
-    print(f"  {s['bond_updates_per_second'] / 1e6:.0f} million bond updates per second over "
-          f"{s['solver_seconds']:.1f} s of solver work, {s['wall_seconds']:.1f} s wall")
+    print(
+        f"  {s['bond_updates_per_second'] / 1e6:.0f} million bond updates per second over "
+        f"{s['solver_seconds']:.1f} s of solver work, {s['wall_seconds']:.1f} s wall"
+    )
     print(f"  results: {out}/ (result.h5, fields.vtu, summary.json)")
     if case.output.figures and not args.no_figures:
         pngs = ", ".join(sorted(p.name for p in out.glob("*.png")))
@@ -176,15 +203,22 @@ def cmd_run(args) -> int:
 def _print_crack_speeds(s: dict) -> None:
     """Crack speeds with their uncertainty and window; coalescence jumps apart (metrics.py)."""
     if s.get("max_crack_speed") is not None:
-        mean = "" if s.get("mean_crack_speed") is None else (
-            f", mean {s['mean_crack_speed']:.0f} +- {s['mean_crack_speed_error']:.0f}")
-        print(f"  crack speed: max {s['max_crack_speed']:.0f} +- {s['max_crack_speed_error']:.0f} m/s{mean} "
-              f"(fits over {s['crack_speed_window'] * 1e6:.2g} us; Rayleigh speed {s['rayleigh_speed']:.0f} m/s)")
+        mean = (
+            ""
+            if s.get("mean_crack_speed") is None
+            else (f", mean {s['mean_crack_speed']:.0f} +- {s['mean_crack_speed_error']:.0f}")
+        )
+        print(
+            f"  crack speed: max {s['max_crack_speed']:.0f} +- {s['max_crack_speed_error']:.0f} m/s{mean} "
+            f"(fits over {s['crack_speed_window'] * 1e6:.2g} us; Rayleigh speed {s['rayleigh_speed']:.0f} m/s)"
+        )
     jumps = s.get("coalescence") or []
     if jumps:
         big = max(jumps, key=lambda ev: ev["length"])
-        print(f"  coalescence: {len(jumps)} jump(s) of the crack tip (damage ahead linking up, not a speed); "
-              f"largest {big['length'] * 1e3:.2f} mm at {big['time'] * 1e6:.2f} us")
+        print(
+            f"  coalescence: {len(jumps)} jump(s) of the crack tip (damage ahead linking up, not a speed); "
+            f"largest {big['length'] * 1e3:.2f} mm at {big['time'] * 1e6:.2f} us"
+        )
 
 
 def default_out(name: str, suffix: str = "") -> Path:
@@ -192,8 +226,10 @@ def default_out(name: str, suffix: str = "") -> Path:
     from icepd.case import CaseError
 
     if not name or name in (".", "..") or any(c in name for c in "/\\\0"):
-        raise CaseError(f"name: {name!r} cannot name the run directory runs/NAME (no /, \\ or ..); "
-                        "choose another name or give --out")
+        raise CaseError(
+            f"name: {name!r} cannot name the run directory runs/NAME (no /, \\ or ..); "
+            "choose another name or give --out"
+        )
     return Path("runs") / f"{name}{suffix}"
 
 
@@ -205,8 +241,10 @@ def check_figure_path(path: Path, flag: str) -> None:
 
     formats = FigureCanvasBase.get_supported_filetypes()
     if path.suffix.lstrip(".").lower() not in formats:
-        raise CaseError(f"{flag} {path}: unknown figure format {path.suffix or '(none)'!r}; "
-                        f"use one of {', '.join('.' + f for f in sorted(formats))}")
+        raise CaseError(
+            f"{flag} {path}: unknown figure format {path.suffix or '(none)'!r}; "
+            f"use one of {', '.join('.' + f for f in sorted(formats))}"
+        )
     if path.is_dir():
         raise CaseError(f"{flag} {path}: is a directory; give a file name, e.g. setup.png")
     if not path.absolute().parent.is_dir():
@@ -228,11 +266,15 @@ def check_out_dir(out: Path, overwrite: bool, flag: str = "--out") -> None:
         if any(out.iterdir()):
             ours = any((out / name).is_file() for name in OUTPUT_MARKERS)
             if not ours:  # never replace a directory icepd did not write, even with --overwrite
-                raise CaseError(f"{flag} {out}: exists and is not an icepd output directory (no "
-                                f"{', '.join(OUTPUT_MARKERS)}); choose another {flag}")
+                raise CaseError(
+                    f"{flag} {out}: exists and is not an icepd output directory (no "
+                    f"{', '.join(OUTPUT_MARKERS)}); choose another {flag}"
+                )
             if not overwrite:
-                raise CaseError(f"{flag} {out}: exists (an earlier run's results); give --overwrite to "
-                                f"replace it, or choose another {flag}")
+                raise CaseError(
+                    f"{flag} {out}: exists (an earlier run's results); give --overwrite to "
+                    f"replace it, or choose another {flag}"
+                )
     parent = out.absolute().parent
     while not parent.exists():
         parent = parent.parent
@@ -245,8 +287,8 @@ def check_out_dir(out: Path, overwrite: bool, flag: str = "--out") -> None:
 def _refuse_stopped_run(out: Path, overwrite: bool) -> None:
     """A fresh run into ``out`` whose stopped run has a checkpoint: refused unless ``overwrite``
     (then the checkpoint is dropped)."""
-    from icepd.solvers import checkpoint
     from icepd.case import CaseError
+    from icepd.solvers import checkpoint
 
     if not checkpoint.has_checkpoint(out):
         return
@@ -257,14 +299,16 @@ def _refuse_stopped_run(out: Path, overwrite: bool) -> None:
         where = f" (checkpoint after step {checkpoint.read_meta(checkpoint.checkpoint_path(out))['step']})"
     except (OSError, ValueError, KeyError):
         where = ""
-    raise CaseError(f"--out {out}: a stopped run of this directory can be continued{where}: "
-                    f"icepd run --resume {out}; to start over instead, give --overwrite (or remove "
-                    f"{checkpoint.checkpoint_dir(out)})")
+    raise CaseError(
+        f"--out {out}: a stopped run of this directory can be continued{where}: "
+        f"icepd run --resume {out}; to start over instead, give --overwrite (or remove "
+        f"{checkpoint.checkpoint_dir(out)})"
+    )
 
 
 def cmd_info(args) -> int:
-    from icepd.model import build_model
     from icepd.driver.runner import info
+    from icepd.model import build_model
 
     case = _load(args)
     if args.plot:
@@ -291,8 +335,13 @@ def cmd_animate(args) -> int:
     from icepd.figures.animate import AnimateError, animate_run
 
     try:
-        out = animate_run(Path(args.run_dir), Path(args.out) if args.out else None, fps=max(1, args.fps),
-                          frame_png=Path(args.frame) if args.frame else None, frame=args.frame_index)
+        out = animate_run(
+            Path(args.run_dir),
+            Path(args.out) if args.out else None,
+            fps=max(1, args.fps),
+            frame_png=Path(args.frame) if args.frame else None,
+            frame=args.frame_index,
+        )
     except AnimateError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
@@ -303,9 +352,8 @@ def cmd_animate(args) -> int:
 
 
 def cmd_plot(args) -> int:
-    from icepd.figures.run import plot_run_dir
-
     from icepd.case import CaseError
+    from icepd.figures.run import plot_run_dir
 
     run_dir = Path(args.run_dir)
     if not (run_dir / "result.h5").is_file():
@@ -332,19 +380,22 @@ def cmd_validate(args) -> int:
     report = validate(case, out, quiet=args.quiet)
     for comp in ("u_x", "u_y"):
         r = report[comp]
-        print(f"{comp}: rel. L2 error {r['rel_l2'] * 100:.2f}%, max abs error {r['max_abs_error']:.3g} m "
-              f"(max |FEM| {r['max_abs_fem']:.3g} m)")
+        print(
+            f"{comp}: rel. L2 error {r['rel_l2'] * 100:.2f}%, max abs error {r['max_abs_error']:.3g} m "
+            f"(max |FEM| {r['max_abs_fem']:.3g} m)"
+        )
     for law, r in report.get("real_ice", {}).get("laws", {}).items():
-        print(f"against real-ice FEM (full Q, exact angles), {law} law: u_x {r['u_x']['rel_l2'] * 100:.2f}%, "
-              f"u_y {r['u_y']['rel_l2'] * 100:.2f}%")
+        print(
+            f"against real-ice FEM (full Q, exact angles), {law} law: u_x {r['u_x']['rel_l2'] * 100:.2f}%, "
+            f"u_y {r['u_y']['rel_l2'] * 100:.2f}%"
+        )
     print(f"  results: {out}/ (validation.json, maps and profiles)")
     return 0
 
 
 def cmd_sweep(args) -> int:
-    from icepd.studies.sweep import check_runs, load_sweep, run_sweep
-
     from icepd.case import CaseError
+    from icepd.studies.sweep import check_runs, load_sweep, run_sweep
 
     if args.workers is not None and args.workers < 1:
         raise CaseError(f"--workers: must be >= 1, got {args.workers}")
@@ -367,8 +418,15 @@ def cmd_bench(args) -> int:
     return bench_main(quick=args.quick, as_json=args.json, sizes=args.sizes)
 
 
-COMMANDS = {"run": cmd_run, "info": cmd_info, "plot": cmd_plot, "validate": cmd_validate,
-            "sweep": cmd_sweep, "bench": cmd_bench, "animate": cmd_animate}
+COMMANDS = {
+    "run": cmd_run,
+    "info": cmd_info,
+    "plot": cmd_plot,
+    "validate": cmd_validate,
+    "sweep": cmd_sweep,
+    "bench": cmd_bench,
+    "animate": cmd_animate,
+}
 
 
 def main(argv=None) -> int:
@@ -386,19 +444,25 @@ def main(argv=None) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except MemoryError:
-        print("error: out of memory; choose smaller grid.nx and grid.ny (icepd info CASE gives the estimate)",
-              file=sys.stderr)
+        print(
+            "error: out of memory; choose smaller grid.nx and grid.ny (icepd info CASE gives the estimate)",
+            file=sys.stderr,
+        )
         return EXIT_BAD_INPUT
     except Exception as exc:  # a bug: one line for the user, the traceback in a file
         extra = OPTIONAL_MODULES.get((exc.name or "").split(".")[0]) if isinstance(exc, ModuleNotFoundError) else None
         if extra is not None:  # not a bug: an optional dependency is not installed
-            print(f"error: icepd {args.command} needs {exc.name}, an optional dependency: pip install '{extra}'",
-                  file=sys.stderr)
+            print(
+                f"error: icepd {args.command} needs {exc.name}, an optional dependency: pip install '{extra}'",
+                file=sys.stderr,
+            )
             return EXIT_BAD_INPUT
         where = _write_traceback(argv)
         text = (str(exc).strip().splitlines() or [""])[0]
-        print(f"icepd: internal error (a bug, not your input): {type(exc).__name__}: {text}; "
-              f"full traceback in {where}", file=sys.stderr)
+        print(
+            f"icepd: internal error (a bug, not your input): {type(exc).__name__}: {text}; full traceback in {where}",
+            file=sys.stderr,
+        )
         return 1
     finally:
         if args.background is not None:
@@ -441,24 +505,34 @@ if __name__ == "__main__":
 
 def report_lines(s: dict) -> list[str]:
     """The command line's lines for a quasi-static summary ``s``."""
-    lines = [f"{s['steps_done']} of {s['load_steps']} load steps to {s['final_displacement']:.4g} m on "
-             f"'{s['control_condition']}' ({s['control_component']}); {s['solves']} solves "
-             f"({s['solves_per_step']:.1f} per step), {s['cg_iterations']} CG iterations, "
-             f"{s['factorisations']} factorisations"]
+    lines = [
+        f"{s['steps_done']} of {s['load_steps']} load steps to {s['final_displacement']:.4g} m on "
+        f"'{s['control_condition']}' ({s['control_component']}); {s['solves']} solves "
+        f"({s['solves_per_step']:.1f} per step), {s['cg_iterations']} CG iterations, "
+        f"{s['factorisations']} factorisations"
+    ]
     if s["peak_force"] is not None:
-        lines.append(f"peak force {s['peak_force']:.5g} N at {s['displacement_at_peak']:.4g} m; "
-                     f"fracture work {s['fracture_work']:.4g} J")
+        lines.append(
+            f"peak force {s['peak_force']:.5g} N at {s['displacement_at_peak']:.4g} m; "
+            f"fracture work {s['fracture_work']:.4g} J"
+        )
     if s.get("strength") is not None:
         lines.append(f"strength ({s['strength_measure'].replace('_', ' ')}): {s['strength'] / 1e6:.4g} MPa")
-    lines.append(f"{s['broken_bonds']} bonds broken (intergranular fraction "
-                 + (f"{s['intergranular_fraction']:.3g})" if s["intergranular_fraction"] is not None else "-)"))
+    lines.append(
+        f"{s['broken_bonds']} bonds broken (intergranular fraction "
+        + (f"{s['intergranular_fraction']:.3g})" if s["intergranular_fraction"] is not None else "-)")
+    )
     if s["unstable_steps"]:
         steps = ", ".join(str(v) for v in s["unstable_steps"][:10]) + (" ..." if len(s["unstable_steps"]) > 10 else "")
-        lines.append(f"UNSTABLE crack growth (snap-back: bonds broke at a fixed displacement and the force "
-                     f"dropped) in steps {steps}")
+        lines.append(
+            f"UNSTABLE crack growth (snap-back: bonds broke at a fixed displacement and the force "
+            f"dropped) in steps {steps}"
+        )
     if s["complete_failure"]:
-        lines.append(f"complete failure in step {s['failure_step']} (force below "
-                     f"{100 * s.get('stop_force_fraction', 0.01):.3g}% of the peak)")
+        lines.append(
+            f"complete failure in step {s['failure_step']} (force below "
+            f"{100 * s.get('stop_force_fraction', 0.01):.3g}% of the peak)"
+        )
     if s["stopped"]:
         lines.append(f"STOPPED: {s['stopped']}")
     return lines

@@ -36,8 +36,15 @@ def lattice_bond_weights(model) -> np.ndarray:
     return 0.25 * c * (st.length * st.weight * lat.volume)[None, :]
 
 
-def solve_cauchy_born(model, traction: float, mesh_size: float, *, linearised: bool = False,
-                      tolerance: float = 1e-10, max_iterations: int = 30):
+def solve_cauchy_born(
+    model,
+    traction: float,
+    mesh_size: float,
+    *,
+    linearised: bool = False,
+    tolerance: float = 1e-10,
+    max_iterations: int = 30,
+):
     """Geometrically nonlinear FEM of the PD lattice's own local continuum (Cauchy-Born rule).
 
     Energy density ``W(F) = sum_k A_k (|F n_k| - 1)^2`` (:func:`lattice_bond_weights`), i.e. the
@@ -50,8 +57,18 @@ def solve_cauchy_born(model, traction: float, mesh_size: float, *, linearised: b
     Returns ``(FemSolution, newton_iterations, residual)`` (residual ``||R|| / ||f||`` over the
     free dofs, None when linearised).
     """
-    from skfem import (Basis, BilinearForm, ElementQuad2, ElementVector, FacetBasis, LinearForm, MeshQuad,
-                       condense, solve, solver_direct_scipy)
+    from skfem import (
+        Basis,
+        BilinearForm,
+        ElementQuad2,
+        ElementVector,
+        FacetBasis,
+        LinearForm,
+        MeshQuad,
+        condense,
+        solve,
+        solver_direct_scipy,
+    )
 
     from icepd.analysis.fem import FemSolution
 
@@ -83,8 +100,10 @@ def solve_cauchy_born(model, traction: float, mesh_size: float, *, linearised: b
             p_ += a * s * np.einsum("ieq,J->iJeq", m, nk)
             nn = np.outer(nk, nk)
             projector = eye[:, :, None, None] - m[:, None] * m[None, :]  # (I - m m), (2, 2, nelems, nqp)
-            c_ += a * (np.einsum("ieq,J,keq,L->iJkLeq", m, nk, m, nk)
-                       + (s / length) * np.einsum("ikeq,JL->iJkLeq", projector, nn))
+            c_ += a * (
+                np.einsum("ieq,J,keq,L->iJkLeq", m, nk, m, nk)
+                + (s / length) * np.einsum("ikeq,JL->iJkLeq", projector, nn)
+            )
         return p_, c_
 
     @LinearForm
@@ -95,8 +114,13 @@ def solve_cauchy_born(model, traction: float, mesh_size: float, *, linearised: b
     @BilinearForm
     def tangent(du, v, w):
         ck = np.asarray(w["C"])
-        return sum(ck[i, j, k, m] * du.grad[k, m] * v.grad[i, j]
-                   for i in range(2) for j in range(2) for k in range(2) for m in range(2))
+        return sum(
+            ck[i, j, k, m] * du.grad[k, m] * v.grad[i, j]
+            for i in range(2)
+            for j in range(2)
+            for k in range(2)
+            for m in range(2)
+        )
 
     @LinearForm
     def load(v, w):

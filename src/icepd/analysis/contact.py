@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from icepd.model.contact import ContactSetup
@@ -32,24 +30,50 @@ def contact_measures(setup: ContactSetup, history: dict, dt: float, history_ever
         key = f"indenter_{i}_"
         load = np.asarray(history[key + "load"], dtype=float)
         nodes = np.asarray(history[key + "contact_nodes"])
-        rec = {"indenter": i, "width": ind.width, "mean_force_window": "first contact to the end of the run",
-               "max_penetration": max(0.0, -float(history[key + "min_distance"][-1])),
-               "impulse_x": float(history[key + "impulse_x"][-1]), "impulse_y": float(history[key + "impulse_y"][-1])}
+        rec = {
+            "indenter": i,
+            "width": ind.width,
+            "mean_force_window": "first contact to the end of the run",
+            "max_penetration": max(0.0, -float(history[key + "min_distance"][-1])),
+            "impulse_x": float(history[key + "impulse_x"][-1]),
+            "impulse_y": float(history[key + "impulse_y"][-1]),
+        }
         touched = np.flatnonzero(nodes > 0)
         if len(touched) == 0:
-            rec.update(first_contact_time=None, peak_force=0.0, mean_force=0.0, global_pressure=0.0,
-                       mean_pressure=0.0, dominant_frequency=None)
+            rec.update(
+                first_contact_time=None,
+                peak_force=0.0,
+                mean_force=0.0,
+                global_pressure=0.0,
+                mean_pressure=0.0,
+                dominant_frequency=None,
+            )
         else:
             a = int(touched[0])
             tw, lw = t[a:], load[a:]
             mean = float(np.trapezoid(lw, tw) / (tw[-1] - tw[0])) if tw[-1] > tw[0] else float(lw[0])
             area = ind.width * setup.thickness
-            rec.update(first_contact_time=float(t[a]), peak_force=float(lw.max()), mean_force=mean,
-                       global_pressure=float(lw.max()) / area, mean_pressure=mean / area,
-                       dominant_frequency=dominant_frequency(lw[steps[a:] % history_every == 0], dt * history_every))
+            rec.update(
+                first_contact_time=float(t[a]),
+                peak_force=float(lw.max()),
+                mean_force=mean,
+                global_pressure=float(lw.max()) / area,
+                mean_pressure=mean / area,
+                dominant_frequency=dominant_frequency(lw[steps[a:] % history_every == 0], dt * history_every),
+            )
         per.append(rec)
-    out = {k: per[0][k] for k in ("peak_force", "mean_force", "global_pressure", "mean_pressure", "dominant_frequency",
-                                  "first_contact_time", "max_penetration")}
+    out = {
+        k: per[0][k]
+        for k in (
+            "peak_force",
+            "mean_force",
+            "global_pressure",
+            "mean_pressure",
+            "dominant_frequency",
+            "first_contact_time",
+            "max_penetration",
+        )
+    }
     out["indenter_width"] = per[0]["width"]
     out["indenters"] = per
     return out

@@ -23,8 +23,8 @@ Mesh: structured quadrilaterals (``MeshQuad.init_tensor``) with biquadratic
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 import numpy as np
 from skfem import (
@@ -74,11 +74,16 @@ class FemSolution:
     _extent: tuple[float, float] = field(repr=False, compare=False)
 
     @classmethod
-    def on_grid(cls, basis: Basis, dofs: np.ndarray, lx: float, ly: float, nx: int, ny: int) -> "FemSolution":
+    def on_grid(cls, basis: Basis, dofs: np.ndarray, lx: float, ly: float, nx: int, ny: int) -> FemSolution:
         """The solution ``dofs`` (the basis's displacement dofs, m) on an ``nx`` x ``ny``
         element grid over the ``lx`` x ``ly`` plate (m)."""
-        return cls(mesh_size=max(lx / nx, ly / ny), n_elements=int(basis.mesh.nelements), _basis=basis,
-                   _dofs=np.asarray(dofs), _extent=(float(lx), float(ly)))
+        return cls(
+            mesh_size=max(lx / nx, ly / ny),
+            n_elements=int(basis.mesh.nelements),
+            _basis=basis,
+            _dofs=np.asarray(dofs),
+            _extent=(float(lx), float(ly)),
+        )
 
     def sample(self, points: np.ndarray) -> np.ndarray:
         """Displacements at ``points``.
@@ -103,7 +108,7 @@ class FemSolution:
         # point against every element (many GiB): nudge them by 1e-9 of an
         # element and probe in chunks.
         pts = np.clip(pts + SAMPLE_NUDGE * self.mesh_size * np.array([1.0, 0.37]), 0.0, [lx, ly])
-        return np.vstack([self._probe(pts[i:i + SAMPLE_CHUNK]) for i in range(0, len(pts), SAMPLE_CHUNK)])
+        return np.vstack([self._probe(pts[i : i + SAMPLE_CHUNK]) for i in range(0, len(pts), SAMPLE_CHUNK)])
 
     def _probe(self, pts: np.ndarray) -> np.ndarray:
         n = pts.shape[0]
@@ -163,8 +168,7 @@ def _solve(lx, ly, stiffness_at, traction, bottom, element, nx, ny) -> FemSoluti
     q = np.asarray(stiffness_at(centroids), dtype=float)
     if q.shape != (mesh.nelements, 3, 3):
         raise ValueError(
-            f"stiffness_at must return shape ({mesh.nelements}, 3, 3) for "
-            f"{mesh.nelements} points, got {q.shape}"
+            f"stiffness_at must return shape ({mesh.nelements}, 3, 3) for {mesh.nelements} points, got {q.shape}"
         )
     if not np.all(np.isfinite(q)):
         raise ValueError("stiffness_at returned non-finite values")

@@ -40,9 +40,10 @@ import math
 
 import numpy as np
 
-from icepd.model.bonds import KIND_GRAIN_BOUNDARY, damage
-from icepd.kernels.bond_state import broken_census, damage as fast_damage
+from icepd.kernels.bond_state import broken_census
+from icepd.kernels.bond_state import damage as fast_damage
 from icepd.model import Model
+from icepd.model.bonds import KIND_GRAIN_BOUNDARY, damage
 
 DAMAGE_THRESHOLD = 0.35
 
@@ -51,8 +52,13 @@ def broken_by_class(model: Model) -> tuple[int, int]:
     """(grain-boundary, interior) bonds broken during the run, as pairs."""
     b = model.bonds
     ny = b.code.shape[1]
-    directed, directed_gb = broken_census(b.code, b.initial_code, (b.kind_table == KIND_GRAIN_BOUNDARY).astype(np.int32),
-                                          np.zeros(ny, dtype=np.int64), np.zeros(ny, dtype=np.int64))
+    directed, directed_gb = broken_census(
+        b.code,
+        b.initial_code,
+        (b.kind_table == KIND_GRAIN_BOUNDARY).astype(np.int32),
+        np.zeros(ny, dtype=np.int64),
+        np.zeros(ny, dtype=np.int64),
+    )
     return int(directed_gb) // 2, (int(directed) - int(directed_gb)) // 2
 
 
@@ -95,7 +101,7 @@ def notch_tips(model: Model) -> list[tuple[float, float]]:
 
 
 SPEED_WINDOW_HORIZONS = 6.0  # crack-speed fit window: horizons of advance at the Rayleigh speed
-COALESCENCE_HORIZONS = 2.0   # growth in one history interval beyond c_R dt + this many horizons: a jump
+COALESCENCE_HORIZONS = 2.0  # growth in one history interval beyond c_R dt + this many horizons: a jump
 
 
 def speed_window(model: Model) -> float:
@@ -126,8 +132,13 @@ class FractureObserver:
             self.ahead.append(ahead & own)
         self.layer_masks = {edge: lat.layer_mask(edge) for edge in model.loads.reaction_edges}
         # held or driven regions too, by the condition's name (edges keep their edge name)
-        self.layer_masks.update({c.name: c.mask for c in model.loads.conditions
-                                 if c.edge is None and c.type in ("fixed", "velocity", "displacement")})
+        self.layer_masks.update(
+            {
+                c.name: c.mask
+                for c in model.loads.conditions
+                if c.edge is None and c.type in ("fixed", "velocity", "displacement")
+            }
+        )
         self.volume = lat.volume
         self._bonds_key, self._bonds_part = None, {}  # the bond measures and the broken count they are for
 
@@ -240,15 +251,22 @@ def crack_speed_measures(time, extension, window: float, horizon: float, c_r: fl
         if np.any(segment[sel] != segment[i]):
             continue
         speed[i], error[i] = _slope(t[sel], e[sel])
-    out = {"speed": speed, "speed_error": error, "max": None, "max_error": None, "max_time": None,
-           "mean": None, "mean_error": None,
-           "coalescence": [(float(t[j + 1]), float(e[j + 1] - e[j])) for j in jumps]}
+    out = {
+        "speed": speed,
+        "speed_error": error,
+        "max": None,
+        "max_error": None,
+        "max_time": None,
+        "mean": None,
+        "mean_error": None,
+        "coalescence": [(float(t[j + 1]), float(e[j + 1] - e[j])) for j in jumps],
+    }
     if np.any(np.isfinite(speed)):
         k = int(np.nanargmax(speed))
         out.update(max=float(speed[k]), max_error=float(error[k]), max_time=float(t[k]))
     running = e.copy()
     for j in jumps:
-        running[j + 1:] -= e[j + 1] - e[j]
+        running[j + 1 :] -= e[j + 1] - e[j]
     growing = running > horizon
     if np.count_nonzero(growing) >= 3:
         out["mean"], out["mean_error"] = _slope(t[growing], running[growing])
@@ -269,8 +287,11 @@ def fracture_measures(model: Model, history: dict) -> dict:
         "damaged_area_fraction": float(np.mean(phi > DAMAGE_THRESHOLD)),
         "rayleigh_speed": rayleigh_speed(model.case.material.E, model.density),
     }
-    out["intergranular_ratio"] = (out["intergranular_fraction"] / out["gb_bond_share"]
-                                  if out["intergranular_fraction"] is not None and out["gb_bond_share"] > 0 else None)
+    out["intergranular_ratio"] = (
+        out["intergranular_fraction"] / out["gb_bond_share"]
+        if out["intergranular_fraction"] is not None and out["gb_bond_share"] > 0
+        else None
+    )
     window = speed_window(model)
     horizon = model.lattice.stencil.horizon
     fits, events = [], []
@@ -289,8 +310,9 @@ def fracture_measures(model: Model, history: dict) -> dict:
     out["max_crack_speed_time"] = fastest["max_time"] if fastest else None
     means = [(f["mean"], f["mean_error"]) for f in fits if f["mean"] is not None]
     out["mean_crack_speed"] = float(np.mean([m for m, _ in means])) if means else None
-    out["mean_crack_speed_error"] = (float(math.sqrt(sum(err * err for _, err in means if math.isfinite(err)))
-                                           / len(means)) if means else None)
+    out["mean_crack_speed_error"] = (
+        float(math.sqrt(sum(err * err for _, err in means if math.isfinite(err))) / len(means)) if means else None
+    )
     out["crack_speed_window"] = window
     out["crack_speed_window_horizons"] = SPEED_WINDOW_HORIZONS
     out["coalescence"] = sorted(events, key=lambda ev: ev["time"])
@@ -309,6 +331,10 @@ def energy_balance_error(history: dict) -> float:
         if key in history:
             total = total + history[key]
     balance = total - total[0] - history["external_work"]
-    scale = max(float(np.max(np.abs(history["external_work"]))), float(np.max(history["elastic_energy"])),
-                float(total[0]), 1e-300)
+    scale = max(
+        float(np.max(np.abs(history["external_work"]))),
+        float(np.max(history["elastic_energy"])),
+        float(total[0]),
+        1e-300,
+    )
     return float(np.max(np.abs(balance)) / scale)

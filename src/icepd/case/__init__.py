@@ -16,5 +16,16 @@ from icepd.case.checks import case_from_dict
 from icepd.case.files import apply_overrides, dump_toml, load_case, parse_override, read_case_dict
 from icepd.case.schema import ARRAYS, TABLES, TOP_SCALARS, Case, CaseError
 
-__all__ = ["Case", "CaseError", "load_case", "case_from_dict", "apply_overrides", "parse_override",
-           "read_case_dict", "dump_toml", "TABLES", "ARRAYS", "TOP_SCALARS"]
+__all__ = [
+    "Case",
+    "CaseError",
+    "load_case",
+    "case_from_dict",
+    "apply_overrides",
+    "parse_override",
+    "read_case_dict",
+    "dump_toml",
+    "TABLES",
+    "ARRAYS",
+    "TOP_SCALARS",
+]

@@ -16,8 +16,19 @@ from pathlib import Path
 from typing import Any
 
 from icepd.case.schema import (
-    ARRAYS, BC_UNITS, COMPONENTS, EDGES, NUM, TABLES, TOP_SCALARS, BCSpec, Case, CaseError, GrainsSpec,
-    MaterialSpec, _point,
+    ARRAYS,
+    BC_UNITS,
+    COMPONENTS,
+    EDGES,
+    NUM,
+    TABLES,
+    TOP_SCALARS,
+    BCSpec,
+    Case,
+    CaseError,
+    GrainsSpec,
+    MaterialSpec,
+    _point,
 )
 
 
@@ -42,13 +53,19 @@ def _build(cls, data: Any, where: str):
         key = f"{where}.{name}"
         if name not in data:
             if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
-                raise CaseError(f"{key}: missing required key ({f.metadata.get('doc') or _type_name(f.metadata['kind'])})")
+                raise CaseError(
+                    f"{key}: missing required key ({f.metadata.get('doc') or _type_name(f.metadata['kind'])})"
+                )
             continue
         v = data[name]
         kind = f.metadata["kind"]
         kinds = kind if isinstance(kind, tuple) else (kind,)
         is_bool = isinstance(v, bool)
-        if (is_bool and bool not in kinds) or (not is_bool and not isinstance(v, kinds)) or (bool in kinds and not is_bool and kinds == (bool,)):
+        if (
+            (is_bool and bool not in kinds)
+            or (not is_bool and not isinstance(v, kinds))
+            or (bool in kinds and not is_bool and kinds == (bool,))
+        ):
             raise CaseError(f"{key}: expected {_type_name(kind)}, got {v!r}")
         if isinstance(v, float) and not math.isfinite(v):
             raise CaseError(f"{key}: must be finite, got {v!r}")
@@ -120,8 +137,10 @@ def _check_consistency(case: Case) -> None:
         key = "checkpoint_every" if s.checkpoint_every else "checkpoint_seconds"
         raise CaseError(f"solver.{key}: checkpoints are written by dynamic runs only (solver.kind = 'dynamic')")
     if s.kind == "static" and s.precision == "float32" and s.tolerance < 1e-5:
-        raise CaseError(f"solver.tolerance: {s.tolerance:g} is below what float32 ADR reaches (its residual "
-                        "stalls near 3e-6); use solver.tolerance >= 1e-5 or solver.precision = 'float64'")
+        raise CaseError(
+            f"solver.tolerance: {s.tolerance:g} is below what float32 ADR reaches (its residual "
+            "stalls near 3e-6); use solver.tolerance >= 1e-5 or solver.precision = 'float64'"
+        )
     if s.kind == "static" and not any(bc.type in ("traction", "force") for bc in case.bc):
         raise CaseError("bc: solver.kind = 'static' needs a load: add a [[bc]] with type = 'traction' or 'force'")
     if m.model == "ice":
@@ -137,8 +156,10 @@ def _check_consistency(case: Case) -> None:
                     f"omit it or set {m.q22 / 3.0:.6g} (or use material.crystal = 'fitted')"
                 )
             if m.q66 is not None:
-                raise CaseError("material.q66: the paper law represents only Q66 = Q12 = Q22/3; "
-                                "omit it or use material.crystal = 'fitted'")
+                raise CaseError(
+                    "material.q66: the paper law represents only Q66 = Q12 = Q22/3; "
+                    "omit it or use material.crystal = 'fitted'"
+                )
         else:
             _check_fitted_q(m)
         _check_grains(case.grains)
@@ -147,8 +168,12 @@ def _check_consistency(case: Case) -> None:
     for i, bc in enumerate(case.bc):
         _check_bc(bc, f"bc.{i}", s.kind)
     _check_bc_names(case.bc)
-    edges = [(bc.edge, c) for bc in case.bc if bc.edge is not None and bc.type in ("fixed", "velocity", "displacement")
-             for c in (bc.components if bc.type == "fixed" else [bc.component])]
+    edges = [
+        (bc.edge, c)
+        for bc in case.bc
+        if bc.edge is not None and bc.type in ("fixed", "velocity", "displacement")
+        for c in (bc.components if bc.type == "fixed" else [bc.component])
+    ]
     if len(edges) != len(set(edges)):
         raise CaseError("bc: two boundary conditions prescribe the same component on the same edge")
     from icepd.case.shapes import check_cutout, check_node_sets
@@ -160,8 +185,10 @@ def _check_consistency(case: Case) -> None:
         if pc.start == pc.end:
             raise CaseError(f"precrack.{i}.end: a pre-crack needs two distinct points")
         if not _segment_meets_box(pc.start, pc.end, p.lx, p.ly):
-            raise CaseError(f"precrack.{i}: the segment {pc.start} -> {pc.end} (m) lies entirely outside the "
-                            f"plate [0, {p.lx:g}] x [0, {p.ly:g}] m; it would remove no bond")
+            raise CaseError(
+                f"precrack.{i}: the segment {pc.start} -> {pc.end} (m) lies entirely outside the "
+                f"plate [0, {p.lx:g}] x [0, {p.ly:g}] m; it would remove no bond"
+            )
     for i, r in enumerate(case.no_fail):
         if not (r.xmin < r.xmax and r.ymin < r.ymax):
             raise CaseError(f"no_fail.{i}: need xmin < xmax and ymin < ymax")
@@ -174,21 +201,29 @@ def _check_quasistatic(case: Case) -> None:
     if s.kind != "quasistatic":
         raise CaseError("strength: a [strength] table needs solver.kind = 'quasistatic'")
     if s.kinematics != "linear":
-        raise CaseError("solver.kinematics: quasi-static runs use linear bonds (the sequentially linear solution "
-                        "is exact for them); set solver.kinematics = 'linear'")
+        raise CaseError(
+            "solver.kinematics: quasi-static runs use linear bonds (the sequentially linear solution "
+            "is exact for them); set solver.kinematics = 'linear'"
+        )
     if s.precision != "float64":
-        raise CaseError("solver.precision: quasi-static runs solve in float64 (sparse factorisation); "
-                        "omit solver.precision or set 'float64'")
+        raise CaseError(
+            "solver.precision: quasi-static runs solve in float64 (sparse factorisation); "
+            "omit solver.precision or set 'float64'"
+        )
     if s.checkpoint_every or s.checkpoint_seconds:
         key = "checkpoint_every" if s.checkpoint_every else "checkpoint_seconds"
         raise CaseError(f"solver.{key}: checkpoints are written by dynamic runs only (solver.kind = 'dynamic')")
     for i, bc in enumerate(case.bc):
         if bc.type == "velocity":
-            raise CaseError(f"bc.{i}.type: 'velocity' is not supported in quasi-static runs (no time); "
-                            "use type = 'displacement' with the final displacement (m)")
+            raise CaseError(
+                f"bc.{i}.type: 'velocity' is not supported in quasi-static runs (no time); "
+                "use type = 'displacement' with the final displacement (m)"
+            )
     if not any(bc.type == "displacement" and bc.value for bc in case.bc):
-        raise CaseError("bc: quasi-static runs are displacement-controlled: add a [[bc]] type = 'displacement' "
-                        "with a non-zero value (the final displacement, m)")
+        raise CaseError(
+            "bc: quasi-static runs are displacement-controlled: add a [[bc]] type = 'displacement' "
+            "with a non-zero value (the final displacement, m)"
+        )
     st = case.strength
     if st is not None and st.measure == "three_point_bending" and st.span is None:
         raise CaseError("strength.span: required for measure = 'three_point_bending' (support span, m)")
@@ -227,8 +262,10 @@ def _check_fitted_q(m: MaterialSpec) -> None:
         raise CaseError(f"material.q12: Q11 Q22 - Q12^2 must be > 0 (positive definite Q), got Q12 = {q12:.6g}")
     q = (q12 + 2.0 * q66) / 3.0
     if m.q11 * m.q22 <= q * q:
-        raise CaseError(f"material.q66: the nearest Cauchy tensor (Q12 = Q66 = (Q12 + 2 Q66)/3 = {q:.6g}) "
-                        "must be positive definite: Q11 Q22 > ((Q12 + 2 Q66)/3)^2")
+        raise CaseError(
+            f"material.q66: the nearest Cauchy tensor (Q12 = Q66 = (Q12 + 2 Q66)/3 = {q:.6g}) "
+            "must be positive definite: Q11 Q22 > ((Q12 + 2 Q66)/3)^2"
+        )
 
 
 def _check_bc(bc: BCSpec, where: str, solver_kind: str) -> None:
@@ -238,13 +275,17 @@ def _check_bc(bc: BCSpec, where: str, solver_kind: str) -> None:
                 raise CaseError(f"{where}.{key}: not for type = 'pin' (it pins the node nearest to 'at')")
     elif bc.type == "traction":
         if bc.region is not None:
-            raise CaseError(f"{where}.region: type = 'traction' acts on an edge; for a region use type = 'force' "
-                            "(a total force in N)")
+            raise CaseError(
+                f"{where}.region: type = 'traction' acts on an edge; for a region use type = 'force' "
+                "(a total force in N)"
+            )
         if bc.edge is None:
             raise CaseError(f"{where}.edge: required for type = 'traction'; one of {', '.join(EDGES)}")
     elif (bc.edge is None) == (bc.region is None):
-        raise CaseError(f"{where}: give exactly one of {where}.edge ({', '.join(EDGES)}) or {where}.region "
-                        f"({{box = [xmin, xmax, ymin, ymax]}} or {{disc = [x, y, r]}}) for type = '{bc.type}'")
+        raise CaseError(
+            f"{where}: give exactly one of {where}.edge ({', '.join(EDGES)}) or {where}.region "
+            f"({{box = [xmin, xmax, ymin, ymax]}} or {{disc = [x, y, r]}}) for type = '{bc.type}'"
+        )
     if bc.region is not None:
         from icepd.case.shapes import check_region
 
@@ -255,8 +296,10 @@ def _check_bc(bc: BCSpec, where: str, solver_kind: str) -> None:
         if bc.value is None:
             raise CaseError(f"{where}.value: required for type = '{bc.type}' ({BC_UNITS[bc.type]})")
     if bc.type == "displacement" and solver_kind == "dynamic":
-        raise CaseError(f"{where}.type: 'displacement' is not supported by solver.kind = 'dynamic'; "
-                        "use type = 'velocity' (with a ramp) to move nodes in a dynamic run")
+        raise CaseError(
+            f"{where}.type: 'displacement' is not supported by solver.kind = 'dynamic'; "
+            "use type = 'velocity' (with a ramp) to move nodes in a dynamic run"
+        )
     if bc.no_fail is not None and bc.type == "pin":
         raise CaseError(f"{where}.no_fail: not for type = 'pin'")
     if bc.name is not None and not bc.name.strip():
@@ -277,7 +320,9 @@ def _check_bc_names(bcs) -> None:
     names = [bc.name or f"bc.{i}" for i, bc in enumerate(bcs)]
     for i, name in enumerate(names):
         if name in names[:i]:
-            raise CaseError(f"bc.{i}.name: {name!r} is already the name of bc.{names.index(name)}; names must be unique")
+            raise CaseError(
+                f"bc.{i}.name: {name!r} is already the name of bc.{names.index(name)}; names must be unique"
+            )
 
 
 def _segment_meets_box(a, b, lx: float, ly: float) -> bool:

@@ -15,13 +15,14 @@ from __future__ import annotations
 import copy
 import dataclasses
 import tomllib
+from collections.abc import Iterable
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any
 
 import tomli_w
 
-from icepd.case.schema import ARRAYS, Case, CaseError
 from icepd.case.checks import case_from_dict
+from icepd.case.schema import ARRAYS, Case, CaseError
 
 
 def parse_override(text: str) -> tuple[list[str], Any]:
@@ -102,8 +103,7 @@ def read_text_file(path: str | Path, what: str = "case file") -> str:
     try:
         return path.read_bytes().decode("utf-8")
     except UnicodeDecodeError as exc:
-        raise CaseError(f"{path}: not a UTF-8 text file (byte {exc.start}: {exc.reason}); "
-                        f"expected a {what}") from None
+        raise CaseError(f"{path}: not a UTF-8 text file (byte {exc.start}: {exc.reason}); expected a {what}") from None
     except OSError as exc:
         raise CaseError(f"{path}: cannot read the {what}: {exc.strerror or exc}") from None
 

@@ -13,7 +13,6 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import tomli_w
@@ -66,31 +65,55 @@ class PlateSpec:
 class GridSpec:
     nx: int = _spec(kind=int, check=lambda v: (v >= 2, "must be >= 2"), doc="real nodes along x")
     ny: int = _spec(kind=int, check=lambda v: (v >= 2, "must be >= 2"), doc="real nodes along y")
-    horizon_factor: float | None = _spec(None, kind=NUM, check=lambda v: (v >= 1.0, "must be >= 1 (horizon at least one grid spacing)"), doc="delta / dx")
+    horizon_factor: float | None = _spec(
+        None, kind=NUM, check=lambda v: (v >= 1.0, "must be >= 1 (horizon at least one grid spacing)"), doc="delta / dx"
+    )
     horizon: float | None = _spec(None, kind=NUM, check=_positive, doc="absolute horizon delta (m)")
     virtual_layers: int = _spec(3, kind=int, check=lambda v: (v >= 1, "must be >= 1"))
-    partial_volume: bool = _spec(True, kind=bool, doc="weight bonds near delta by the volume fraction inside the horizon")
+    partial_volume: bool = _spec(
+        True, kind=bool, doc="weight bonds near delta by the volume fraction inside the horizon"
+    )
 
 
 @dataclass(frozen=True)
 class MaterialSpec:
     model: str = _spec("isotropic", kind=str, allowed=("isotropic", "ice"))
-    E: float = _spec(9.584e9, kind=NUM, check=_positive, doc="Young's modulus (Pa); stiffness of 'isotropic', and the E of Eq 7 for both models")
+    E: float = _spec(
+        9.584e9,
+        kind=NUM,
+        check=_positive,
+        doc="Young's modulus (Pa); stiffness of 'isotropic', and the E of Eq 7 for both models",
+    )
     density: float = _spec(917.0, kind=NUM, check=_positive, doc="mass density (kg/m^3)")
     Gc: float = _spec(2.6182, kind=NUM, check=_positive, doc="critical energy release rate (J/m^2)")
-    critical_stretch: float | None = _spec(None, kind=NUM, check=_positive, doc="interior critical stretch; overrides Eq 7")
+    critical_stretch: float | None = _spec(
+        None, kind=NUM, check=_positive, doc="interior critical stretch; overrides Eq 7"
+    )
     gbc: float = _spec(1.0, kind=NUM, check=_positive, doc="grain-boundary coefficient s0_GB / s0_GI (Eq 8)")
     q11: float = _spec(12.624e9, kind=NUM, check=_positive, doc="ice: stiffness along the c-axis (Pa)")
     q22: float = _spec(10.328e9, kind=NUM, check=_positive, doc="ice: stiffness across the c-axis (Pa)")
-    q12: float | None = _spec(None, kind=NUM, check=_positive,
-                              doc="ice: Q12 (Pa); default Q22/3 (paper), Gammon 2.834e9 (fitted)")
-    q66: float | None = _spec(None, kind=NUM, check=_positive,
-                              doc="ice, crystal = 'fitted': in-plane shear stiffness Q66 (Pa); default Gammon 3.014e9")
-    crystal: str = _spec("paper", kind=str, allowed=("paper", "fitted"),
-                         doc="ice: 'paper' two-family law (Eqs 9-17, c-axes snapped) or 'fitted' constants per "
-                             "lattice direction at the exact angles (README 'Crystal laws')")
-    calibrate: bool = _spec(True, kind=bool, doc="scale c1 so the lattice sum equals the continuum integral "
-                                                "(isotropic and paper law; the fitted law is fitted to the lattice sum)")
+    q12: float | None = _spec(
+        None, kind=NUM, check=_positive, doc="ice: Q12 (Pa); default Q22/3 (paper), Gammon 2.834e9 (fitted)"
+    )
+    q66: float | None = _spec(
+        None,
+        kind=NUM,
+        check=_positive,
+        doc="ice, crystal = 'fitted': in-plane shear stiffness Q66 (Pa); default Gammon 3.014e9",
+    )
+    crystal: str = _spec(
+        "paper",
+        kind=str,
+        allowed=("paper", "fitted"),
+        doc="ice: 'paper' two-family law (Eqs 9-17, c-axes snapped) or 'fitted' constants per "
+        "lattice direction at the exact angles (README 'Crystal laws')",
+    )
+    calibrate: bool = _spec(
+        True,
+        kind=bool,
+        doc="scale c1 so the lattice sum equals the continuum integral "
+        "(isotropic and paper law; the fitted law is fitted to the lattice sum)",
+    )
 
 
 @dataclass(frozen=True)
@@ -100,7 +123,9 @@ class GrainsSpec:
     seed: int = _spec(0, kind=int)
     relax: int = _spec(2, kind=int, check=_non_negative, doc="Lloyd relaxation iterations")
     seeds: list | None = _spec(None, kind=list, doc="explicit seed points [[x, y], ...] (m)")
-    theta_deg: Any = _spec(None, kind=(int, float, list), doc="c-axis angle(s) in degrees: one for all grains or one per grain")
+    theta_deg: Any = _spec(
+        None, kind=(int, float, list), doc="c-axis angle(s) in degrees: one for all grains or one per grain"
+    )
     file: str | None = _spec(None, kind=str, doc="CSV with columns x,y,theta (m, m, rad), relative to the case file")
     type2: str = _spec("snap", kind=str, allowed=("snap",), doc="how type-2 bonds are chosen")
 
@@ -116,28 +141,59 @@ class SolverSpec:
     max_iterations: int = _spec(200000, kind=int, check=lambda v: (v >= 1, "must be >= 1"))
     check_every: int = _spec(20, kind=int, check=lambda v: (v >= 1, "must be >= 1"))
     history_every: int = _spec(10, kind=int, check=lambda v: (v >= 1, "must be >= 1"))
-    initial_velocity: list | None = _spec(None, kind=list, check=_point,
-                                          doc="dynamic: [vx, vy] (m/s) of the whole sheet at t = 0 (free components)")
+    initial_velocity: list | None = _spec(
+        None, kind=list, check=_point, doc="dynamic: [vx, vy] (m/s) of the whole sheet at t = 0 (free components)"
+    )
     snapshot_every: int = _spec(0, kind=int, check=_non_negative, doc="0: no snapshots")
-    precision: str = _spec("float64", kind=str, allowed=("float64", "float32"),
-                           doc="force kernel precision; float32 is faster for dynamics, not for static solves")
-    checkpoint_every: int = _spec(0, kind=int, check=_non_negative,
-                                  doc="dynamic: write a restart file every N steps (0: not by steps; README "
-                                      "'Long runs: checkpoint and resume')")
-    checkpoint_seconds: float = _spec(0.0, kind=NUM, check=_non_negative,
-                                      doc="dynamic: write a restart file every S seconds of wall time (0: not by time)")
-    load_steps: int = _spec(50, kind=int, check=lambda v: (v >= 1, "must be >= 1"),
-                            doc="quasistatic: load steps to the final prescribed displacement (history samples)")
-    break_band: float = _spec(1e-3, kind=NUM, check=lambda v: (0 <= v < 0.5, "must be in [0, 0.5)"),
-                              doc="quasistatic: bonds within this relative band of the critical one break together")
-    max_solves: int = _spec(20000, kind=int, check=lambda v: (v >= 1, "must be >= 1"),
-                            doc="quasistatic: most linear solves in one load step (the run stops beyond)")
-    stop_force_fraction: float = _spec(0.01, kind=NUM, check=lambda v: (0 <= v < 1, "must be in [0, 1)"),
-                                       doc="quasistatic: stop once the force has fallen below this fraction of "
-                                           "its peak (complete failure)")
-    cascade: str = _spec("global", kind=str, allowed=("global", "local"),
-                         doc="quasistatic: re-equilibrate the rounds of a snap-back on the whole body or around "
-                             "the broken bonds (faster; docs/strength.md)")
+    precision: str = _spec(
+        "float64",
+        kind=str,
+        allowed=("float64", "float32"),
+        doc="force kernel precision; float32 is faster for dynamics, not for static solves",
+    )
+    checkpoint_every: int = _spec(
+        0,
+        kind=int,
+        check=_non_negative,
+        doc="dynamic: write a restart file every N steps (0: not by steps; README 'Long runs: checkpoint and resume')",
+    )
+    checkpoint_seconds: float = _spec(
+        0.0,
+        kind=NUM,
+        check=_non_negative,
+        doc="dynamic: write a restart file every S seconds of wall time (0: not by time)",
+    )
+    load_steps: int = _spec(
+        50,
+        kind=int,
+        check=lambda v: (v >= 1, "must be >= 1"),
+        doc="quasistatic: load steps to the final prescribed displacement (history samples)",
+    )
+    break_band: float = _spec(
+        1e-3,
+        kind=NUM,
+        check=lambda v: (0 <= v < 0.5, "must be in [0, 0.5)"),
+        doc="quasistatic: bonds within this relative band of the critical one break together",
+    )
+    max_solves: int = _spec(
+        20000,
+        kind=int,
+        check=lambda v: (v >= 1, "must be >= 1"),
+        doc="quasistatic: most linear solves in one load step (the run stops beyond)",
+    )
+    stop_force_fraction: float = _spec(
+        0.01,
+        kind=NUM,
+        check=lambda v: (0 <= v < 1, "must be in [0, 1)"),
+        doc="quasistatic: stop once the force has fallen below this fraction of its peak (complete failure)",
+    )
+    cascade: str = _spec(
+        "global",
+        kind=str,
+        allowed=("global", "local"),
+        doc="quasistatic: re-equilibrate the rounds of a snap-back on the whole body or around "
+        "the broken bonds (faster; docs/strength.md)",
+    )
 
 
 BC_TYPES = ("fixed", "velocity", "traction", "pin", "displacement", "force")
@@ -149,19 +205,35 @@ BC_UNITS = {"velocity": "m/s", "traction": "Pa", "displacement": "m", "force": "
 class BCSpec:
     type: str = _spec(kind=str, allowed=BC_TYPES)
     edge: str | None = _spec(None, kind=str, allowed=EDGES)
-    region: dict | None = _spec(None, kind=dict, doc="instead of edge: {box = [xmin, xmax, ymin, ymax]} or "
-                                "{disc = [x, y, r]} (m), the real nodes inside (closed set)")
+    region: dict | None = _spec(
+        None,
+        kind=dict,
+        doc="instead of edge: {box = [xmin, xmax, ymin, ymax]} or "
+        "{disc = [x, y, r]} (m), the real nodes inside (closed set)",
+    )
     components: list = _spec(["x", "y"], kind=list, doc="fixed/pin: components held")
-    component: str | None = _spec(None, kind=str, allowed=COMPONENTS,
-                                  doc="velocity/traction/displacement/force: component")
-    value: float | None = _spec(None, kind=NUM, doc="velocity (m/s), traction (Pa), displacement (m, final) or "
-                                "total force (N), global axis sign")
+    component: str | None = _spec(
+        None, kind=str, allowed=COMPONENTS, doc="velocity/traction/displacement/force: component"
+    )
+    value: float | None = _spec(
+        None,
+        kind=NUM,
+        doc="velocity (m/s), traction (Pa), displacement (m, final) or total force (N), global axis sign",
+    )
     at: list | None = _spec(None, kind=list, check=_point, doc="pin: point [x, y] (m); the nearest node is pinned")
-    no_fail: bool | None = _spec(None, kind=bool, doc="bonds touching the condition's nodes never break; default "
-                                 "true for velocity and displacement, false otherwise")
+    no_fail: bool | None = _spec(
+        None,
+        kind=bool,
+        doc="bonds touching the condition's nodes never break; default "
+        "true for velocity and displacement, false otherwise",
+    )
     name: str | None = _spec(None, kind=str, doc="label in histories and reports (default 'bc.I')")
-    ramp: float | None = _spec(None, kind=NUM, doc="velocity: time (s) over which the layer speeds up linearly "
-                               "from rest to value; 0 or absent: moves at value from t = 0 (the paper)")
+    ramp: float | None = _spec(
+        None,
+        kind=NUM,
+        doc="velocity: time (s) over which the layer speeds up linearly "
+        "from rest to value; 0 or absent: moves at value from t = 0 (the paper)",
+    )
 
 
 @dataclass(frozen=True)
@@ -170,8 +242,7 @@ class PrecrackSpec:
     end: list = _spec(kind=list, check=_point)
 
 
-CUTOUT_KEYS = {"circle": ("center", "radius"), "polygon": ("vertices",),
-               "rectangle": ("xmin", "xmax", "ymin", "ymax")}
+CUTOUT_KEYS = {"circle": ("center", "radius"), "polygon": ("vertices",), "rectangle": ("xmin", "xmax", "ymin", "ymax")}
 
 
 @dataclass(frozen=True)
@@ -210,31 +281,41 @@ class IndenterSpec:
     """A rigid body pressed into the ice (README 'Ice against structures'); positions at t = 0."""
 
     shape: str = _spec(kind=str, allowed=INDENTER_SHAPES)
-    center: list | None = _spec(None, kind=list, check=_point,
-                                doc="circle: centre [x, y] (m); flat: centre of the leading face (m)")
+    center: list | None = _spec(
+        None, kind=list, check=_point, doc="circle: centre [x, y] (m); flat: centre of the leading face (m)"
+    )
     radius: float | None = _spec(None, kind=NUM, check=_positive, doc="circle: radius (m)")
     vertices: list | None = _spec(None, kind=list, doc="polygon: corners [[x, y], ...] (m), at least 3")
     width: float | None = _spec(None, kind=NUM, check=_positive, doc="flat: face width across the motion (m)")
     depth: float | None = _spec(None, kind=NUM, check=_positive, doc="flat: extent along the motion (m); default width")
-    direction: list | None = _spec(None, kind=list, check=_point,
-                                   doc="[dx, dy]: the way the body goes into the ice; default its velocity, "
-                                       "else against solver.initial_velocity")
+    direction: list | None = _spec(
+        None,
+        kind=list,
+        check=_point,
+        doc="[dx, dy]: the way the body goes into the ice; default its velocity, else against solver.initial_velocity",
+    )
     velocity: list = _spec([0.0, 0.0], kind=list, check=_point, doc="[vx, vy] (m/s); [0, 0]: held still")
-    ramp: float | None = _spec(None, kind=NUM, check=_non_negative,
-                               doc="time (s) over which the body speeds up linearly from rest; 0: from t = 0")
+    ramp: float | None = _spec(
+        None,
+        kind=NUM,
+        check=_non_negative,
+        doc="time (s) over which the body speeds up linearly from rest; 0: from t = 0",
+    )
 
 
 @dataclass(frozen=True)
 class ContactSpec:
     """Penalty contact between ice nodes and the indenters (README 'Ice against structures')."""
 
-    stiffness: float | None = _spec(None, kind=NUM, check=_positive,
-                                    doc="penalty k (N/m^4: force density per metre of overlap); default README")
+    stiffness: float | None = _spec(
+        None, kind=NUM, check=_positive, doc="penalty k (N/m^4: force density per metre of overlap); default README"
+    )
     distance: float | None = _spec(None, kind=NUM, check=_positive, doc="contact distance (m); default dx/2")
     mu: float = _spec(0.0, kind=NUM, check=_non_negative, doc="Coulomb friction coefficient")
     self_contact: bool = _spec(False, kind=bool, doc="ice-ice contact of fragments: nodes no longer bonded repel")
-    self_distance: float | None = _spec(None, kind=NUM, check=_positive,
-                                        doc="ice-ice contact radius (m); default 0.9 dx")
+    self_distance: float | None = _spec(
+        None, kind=NUM, check=_positive, doc="ice-ice contact radius (m); default 0.9 dx"
+    )
 
 
 @dataclass(frozen=True)
@@ -242,12 +323,16 @@ class StrengthSpec:
     """How a quasi-static run turns its peak force into a strength (README 'Strength tests')."""
 
     measure: str = _spec("none", kind=str, allowed=("none", "tension", "three_point_bending"))
-    ligament: float | None = _spec(None, kind=NUM, check=_positive,
-                                   doc="tension: width (m) of the section carrying the load; default the plate's "
-                                       "width across the load direction")
+    ligament: float | None = _spec(
+        None,
+        kind=NUM,
+        check=_positive,
+        doc="tension: width (m) of the section carrying the load; default the plate's width across the load direction",
+    )
     span: float | None = _spec(None, kind=NUM, check=_positive, doc="three_point_bending: support span L (m)")
-    depth: float | None = _spec(None, kind=NUM, check=_positive,
-                                doc="three_point_bending: beam depth h (m); default plate.ly")
+    depth: float | None = _spec(
+        None, kind=NUM, check=_positive, doc="three_point_bending: beam depth h (m); default plate.ly"
+    )
 
 
 @dataclass(frozen=True)

@@ -10,22 +10,26 @@ import math
 
 import numpy as np
 
+from icepd.case.schema import CUTOUT_KEYS, NUM, Case, CaseError, CutoutSpec, IndenterSpec
 from icepd.core import geometry
 from icepd.core.geometry import polygon_area, polygon_self_intersection
-from icepd.case.schema import CUTOUT_KEYS, NUM, Case, CaseError, CutoutSpec, IndenterSpec
 
 
 def _finite_numbers(v, n: int) -> bool:
-    return (isinstance(v, list) and len(v) == n
-            and all(isinstance(a, NUM) and not isinstance(a, bool) and math.isfinite(a) for a in v))
+    return (
+        isinstance(v, list)
+        and len(v) == n
+        and all(isinstance(a, NUM) and not isinstance(a, bool) and math.isfinite(a) for a in v)
+    )
 
 
 def check_region(region: dict, where: str) -> None:
     """``{box = [xmin, xmax, ymin, ymax]}`` or ``{disc = [x, y, r]}`` (m)."""
     if len(region) != 1 or next(iter(region)) not in ("box", "disc"):
-        raise CaseError(f"{where}: expected one key, box = [xmin, xmax, ymin, ymax] or disc = [x, y, r] (m), "
-                        f"got {sorted(region)}")
-    (kind, v), = region.items()
+        raise CaseError(
+            f"{where}: expected one key, box = [xmin, xmax, ymin, ymax] or disc = [x, y, r] (m), got {sorted(region)}"
+        )
+    ((kind, v),) = region.items()
     if kind == "box":
         if not _finite_numbers(v, 4):
             raise CaseError(f"{where}.box: must be four finite numbers [xmin, xmax, ymin, ymax] (m), got {v!r}")
@@ -57,8 +61,10 @@ def check_cutout(c: CutoutSpec, where: str) -> None:
                 raise CaseError(f"{where}.vertices.{i}: must be a pair of finite numbers [x, y] (m), got {p!r}")
         crossing = geometry.polygon_self_intersection(c.vertices)
         if crossing is not None:
-            raise CaseError(f"{where}.vertices: the polygon intersects itself (edges {crossing[0]} and {crossing[1]}, "
-                            "edge i runs from vertex i to vertex i + 1)")
+            raise CaseError(
+                f"{where}.vertices: the polygon intersects itself (edges {crossing[0]} and {crossing[1]}, "
+                "edge i runs from vertex i to vertex i + 1)"
+            )
         if geometry.polygon_area(c.vertices) == 0.0:
             raise CaseError(f"{where}.vertices: the polygon has zero area")
 
@@ -78,8 +84,10 @@ def check_node_sets(case: Case) -> None:
     for i, c in enumerate(case.cutout):
         inside = geometry.shape_of(c).contains(x, y, tol)
         if not inside.any():
-            raise CaseError(f"cutout.{i}: removes no node of the plate (node centres at ((i + 1/2) dx, (j + 1/2) dx), "
-                            f"dx = {dx:.6g} m); for a cut of zero width use a [[precrack]]")
+            raise CaseError(
+                f"cutout.{i}: removes no node of the plate (node centres at ((i + 1/2) dx, (j + 1/2) dx), "
+                f"dx = {dx:.6g} m); for a cut of zero width use a [[precrack]]"
+            )
         removed |= inside
     if removed.all():
         raise CaseError("cutout: the cut-outs remove every node of the plate")
@@ -104,8 +112,10 @@ def load_direction(spec: IndenterSpec, initial_velocity, where: str) -> np.ndarr
             return _unit(candidate)
     if initial_velocity is not None and _unit(initial_velocity) is not None:
         return -_unit(initial_velocity)
-    raise CaseError(f"{where}.direction: the body is still and solver.initial_velocity is not given, so the way "
-                    "it goes into the ice is unknown; give direction = [dx, dy]")
+    raise CaseError(
+        f"{where}.direction: the body is still and solver.initial_velocity is not given, so the way "
+        "it goes into the ice is unknown; give direction = [dx, dy]"
+    )
 
 
 def check_indenter_spec(spec: IndenterSpec, where: str, initial_velocity=None) -> None:
@@ -117,7 +127,9 @@ def check_indenter_spec(spec: IndenterSpec, where: str, initial_velocity=None) -
             raise CaseError(f"{where}.{key}: required for shape = '{spec.shape}'")
     for key in ("center", "radius", "vertices", "width", "depth"):
         if key not in allowed and getattr(spec, key) is not None:
-            raise CaseError(f"{where}.{key}: not used by shape = '{spec.shape}' (it takes {', '.join(sorted(allowed))})")
+            raise CaseError(
+                f"{where}.{key}: not used by shape = '{spec.shape}' (it takes {', '.join(sorted(allowed))})"
+            )
     if spec.direction is not None and _unit(spec.direction) is None:
         raise CaseError(f"{where}.direction: must not be [0, 0]")
     if spec.shape == "polygon":
@@ -125,8 +137,11 @@ def check_indenter_spec(spec: IndenterSpec, where: str, initial_velocity=None) -
         if len(v) < 3:
             raise CaseError(f"{where}.vertices: a polygon needs at least 3 corners [[x, y], ...], got {len(v)}")
         for j, p in enumerate(v):
-            if not (isinstance(p, list) and len(p) == 2
-                    and all(isinstance(a, (int, float)) and not isinstance(a, bool) and math.isfinite(a) for a in p)):
+            if not (
+                isinstance(p, list)
+                and len(p) == 2
+                and all(isinstance(a, (int, float)) and not isinstance(a, bool) and math.isfinite(a) for a in p)
+            ):
                 raise CaseError(f"{where}.vertices.{j}: must be a pair of finite numbers [x, y] (m), got {p!r}")
         crossing = polygon_self_intersection(v)
         if crossing is not None:

@@ -89,7 +89,7 @@ class Circle:
         fx, fy = ax - self.center[0], ay - self.center[1]
         a = dx * dx + dy * dy
         b = 2.0 * (fx * dx + fy * dy)
-        c = fx * fx + fy * fy - self.radius ** 2
+        c = fx * fx + fy * fy - self.radius**2
         with np.errstate(invalid="ignore", divide="ignore"):
             root = np.sqrt(b * b - 4.0 * a * c)  # NaN: the line misses the circle
             t = np.stack([(-b - root) / (2.0 * a), (-b + root) / (2.0 * a)], axis=1)
@@ -204,7 +204,7 @@ def _pieces(shape, ax, ay, bx, by, tol):
     n = len(ax)
     breaks = np.concatenate([np.zeros((n, 1)), shape.hits(ax, ay, bx, by), np.ones((n, 1))], axis=1)
     breaks.sort(axis=1)  # NaN last
-    breaks = breaks[:, :int(np.isfinite(breaks).sum(axis=1).max(initial=2))]  # a segment meets few edges
+    breaks = breaks[:, : int(np.isfinite(breaks).sum(axis=1).max(initial=2))]  # a segment meets few edges
     lo, hi = breaks[:, :-1], breaks[:, 1:]
     length = np.hypot(bx - ax, by - ay)[:, None]
     return lo, hi, np.isfinite(hi) & ((hi - lo) * length > tol)
@@ -305,8 +305,12 @@ def polygon_self_intersection(vertices) -> tuple[int, int] | None:
             o1, o2, o3, o4 = orient(p1, p2, q1), orient(p1, p2, q2), orient(q1, q2, p1), orient(q1, q2, p2)
             if o1 != o2 and o3 != o4:
                 return i, j
-            if (o1 == 0 and on_segment(p1, p2, q1)) or (o2 == 0 and on_segment(p1, p2, q2)) \
-                    or (o3 == 0 and on_segment(q1, q2, p1)) or (o4 == 0 and on_segment(q1, q2, p2)):
+            if (
+                (o1 == 0 and on_segment(p1, p2, q1))
+                or (o2 == 0 and on_segment(p1, p2, q2))
+                or (o3 == 0 and on_segment(q1, q2, p1))
+                or (o4 == 0 and on_segment(q1, q2, p2))
+            ):
                 return i, j
     return None
 
@@ -331,13 +335,13 @@ REGION_KINDS = {"box": box_mask, "disc": disc_mask}
 
 def region_mask(region: dict, x, y, tol: float = 0.0) -> np.ndarray:
     """Points of a condition's ``region`` table, ``{box = [...]}`` or ``{disc = [...]}``."""
-    (kind, values), = region.items()
+    ((kind, values),) = region.items()
     return REGION_KINDS[kind](x, y, [float(a) for a in values], tol)
 
 
 def region_outline(region: dict) -> np.ndarray:
     """(M, 2) closed polyline of a condition's region (m), for plots."""
-    (kind, values), = region.items()
+    ((kind, values),) = region.items()
     if kind == "box":
         return rectangle(*[float(a) for a in values]).outline()
     cx, cy, r = (float(a) for a in values)

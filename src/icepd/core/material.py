@@ -48,6 +48,7 @@ def gammon_q() -> tuple[float, float, float, float]:
     c11, c12, c13, c33, c44 = GAMMON_C11, GAMMON_C12, GAMMON_C13, GAMMON_C33, GAMMON_C44
     return c33 - c13 * c13 / c11, c11 - c12 * c12 / c11, c13 * (1.0 - c12 / c11), c44
 
+
 #: Poisson's ratio of 2D bond-based peridynamics (plane stress).
 BOND_BASED_NU = 1.0 / 3.0
 

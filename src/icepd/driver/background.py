@@ -31,10 +31,12 @@ from __future__ import annotations
 
 import os
 import sys
+from collections.abc import Callable
 from pathlib import Path
-from typing import BinaryIO, Callable
+from typing import BinaryIO
 
-from icepd.driver.process import BackgroundError, BackgroundProcess, _read_frame, _write_frame, enabled
+from icepd.driver.process import BackgroundError, BackgroundProcess, _read_frame, _write_frame
+
 
 def start_background(case, figures: bool) -> BackgroundProcess | None:
     """The background process of an ``icepd run`` of ``case``: it imports the plotting libraries
@@ -109,7 +111,7 @@ def _prepare() -> None:
     import matplotlib.pyplot  # noqa: F401
     import scipy.spatial  # noqa: F401  (grain boundaries of the damage figure)
 
-    from icepd.figures import run as plot, contact as plot_contact, strength as plot_strength  # noqa: F401
+    from icepd.figures import run as plot  # noqa: F401
 
 
 def serve(jobs_in: BinaryIO, replies_out: BinaryIO, figures: bool = True) -> None:

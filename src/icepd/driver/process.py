@@ -12,11 +12,9 @@ from __future__ import annotations
 import os
 import pickle
 import select
-import signal
 import struct
 import subprocess
 import sys
-import time
 from collections import deque
 from typing import BinaryIO
 
@@ -37,7 +35,7 @@ def _write_frame(stream: BinaryIO, obj) -> None:
     view = memoryview(_HEADER.pack(len(data)) + data)
     while view:  # an unbuffered pipe may take part of it
         written = stream.write(view)
-        view = view[written if written is not None else 0:]
+        view = view[written if written is not None else 0 :]
     stream.flush()
 
 
@@ -87,7 +85,7 @@ class BackgroundProcess:
         self.failed: str | None = None  # why it stopped being usable
 
     @classmethod
-    def start(cls, figures: bool = True) -> "BackgroundProcess | None":
+    def start(cls, figures: bool = True) -> BackgroundProcess | None:
         """Launch the process (no waiting for it); None when :func:`enabled` is false or it cannot start.
 
         ``figures``: it imports the plotting libraries first, before any job.  (Not after
@@ -100,8 +98,13 @@ class BackgroundProcess:
         flags = [] if figures else ["--no-figures"]
         try:
             # unbuffered replies: a waiting select() on the pipe then sees every frame
-            proc = subprocess.Popen([sys.executable, "-m", SERVER_MODULE, *flags], stdin=subprocess.PIPE,
-                                    stdout=subprocess.PIPE, start_new_session=True, bufsize=0)
+            proc = subprocess.Popen(
+                [sys.executable, "-m", SERVER_MODULE, *flags],
+                stdin=subprocess.PIPE,
+                stdout=subprocess.PIPE,
+                start_new_session=True,
+                bufsize=0,
+            )
         except OSError:
             return None
         return cls(proc)
@@ -140,7 +143,6 @@ class BackgroundProcess:
         """Whether the process's next frame starts within ``timeout`` seconds (None: wait)."""
         if timeout is None or os.name == "nt":  # (no select on pipes there: wait)
             return True
-        import select
 
         readable, _, _ = select.select([self.proc.stdout], [], [], timeout)
         return bool(readable)

@@ -34,7 +34,9 @@ def _absolute_files(case):
 
     if case.grains is None or case.grains.file is None or Path(case.grains.file).is_absolute():
         return case
-    return dataclasses.replace(case, grains=dataclasses.replace(case.grains, file=str(Path(case.grains.file).resolve())))
+    return dataclasses.replace(
+        case, grains=dataclasses.replace(case.grains, file=str(Path(case.grains.file).resolve()))
+    )
 
 
 def _flatten(obj, prefix: str = "") -> dict:
@@ -54,8 +56,7 @@ def saved_case(meta: dict, overrides=()):
     """The case stored in a checkpoint's meta, with ``--set`` overrides applied."""
     import tomllib
 
-    from icepd.case import case_from_dict
-    from icepd.case import apply_overrides
+    from icepd.case import apply_overrides, case_from_dict
 
     return case_from_dict(apply_overrides(tomllib.loads(meta["case_toml"]), overrides), source=meta.get("case_source"))
 
@@ -75,8 +76,10 @@ def resume_case(run_dir: str | Path, case_file: str | Path | None = None, overri
     if not path.is_file():
         if (run_dir / "summary.json").is_file():
             raise CaseError(f"--resume {run_dir}: this run is complete (summary.json exists); nothing to resume")
-        raise CaseError(f"--resume {run_dir}: no checkpoint of this run directory ({path} not found); give the "
-                        "directory that was passed to --out")
+        raise CaseError(
+            f"--resume {run_dir}: no checkpoint of this run directory ({path} not found); give the "
+            "directory that was passed to --out"
+        )
     try:
         meta = read_meta(path)
     except (OSError, ValueError) as exc:
@@ -91,9 +94,11 @@ def resume_case(run_dir: str | Path, case_file: str | Path | None = None, overri
     diff = case_difference(given, stored)
     if diff is not None:
         key, mine, theirs = diff
-        raise CaseError(f"{key}: {mine!r} {where}, but the checkpoint of {run_dir} was written with {theirs!r}; "
-                        f"a run resumes with the case it started with (only {', '.join(RESUME_MAY_CHANGE)} may "
-                        f"change): icepd run --resume {run_dir}")
+        raise CaseError(
+            f"{key}: {mine!r} {where}, but the checkpoint of {run_dir} was written with {theirs!r}; "
+            f"a run resumes with the case it started with (only {', '.join(RESUME_MAY_CHANGE)} may "
+            f"change): icepd run --resume {run_dir}"
+        )
     return given
 
 
@@ -114,5 +119,6 @@ def for_run(run_dir: str | Path, case, resume: bool = False) -> Checkpointer:
         diff = case_difference(case, saved_case(state.meta))
         if diff is not None:
             raise CaseError(f"{diff[0]}: {diff[1]!r} here, but the checkpoint was written with {diff[2]!r}")
-    return Checkpointer(path, every=s.checkpoint_every, seconds=s.checkpoint_seconds, meta=meta, state=state,
-                        run_dir=run_dir)
+    return Checkpointer(
+        path, every=s.checkpoint_every, seconds=s.checkpoint_seconds, meta=meta, state=state, run_dir=run_dir
+    )

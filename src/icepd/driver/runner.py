@@ -4,25 +4,24 @@ from __future__ import annotations
 
 import contextlib
 import time
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 
+from icepd.analysis.metrics import energy_balance_error, fracture_measures
+from icepd.case import Case, CaseError
 from icepd.driver.background import figure_writer
 from icepd.driver.resume import for_run
-from icepd.solvers import checkpoint
-from icepd.model.bonds import damage
-from icepd.case import Case, CaseError
-from icepd.kernels.jit_time import jit_seconds, start_recording
-from icepd.analysis.metrics import energy_balance_error, fracture_measures
-from icepd.model import Model, build_model
-from icepd.output.result import Result, node_arrays
-from icepd.solvers import solve_dynamic, solve_static
-from icepd.solvers.explicit import check_time_step
 from icepd.driver.solve import dynamic_solver_options
 from icepd.driver.solve import run_case as run_quasistatic
 from icepd.driver.warm_up import finish_warm_up
+from icepd.kernels.jit_time import jit_seconds, start_recording
+from icepd.model import Model, build_model
+from icepd.model.bonds import damage
+from icepd.output.result import Result, node_arrays
+from icepd.solvers import checkpoint, solve_dynamic, solve_static
+from icepd.solvers.explicit import check_time_step
 
 
 def info(case: Case, model: Model | None = None) -> dict:
@@ -68,12 +67,29 @@ def bond_classes(model: Model) -> list[dict]:
 
     b = model.bonds
     counts = np.bincount(b.initial_code.ravel(), minlength=len(b.c_table)) // 2
-    return [{"code": i, "kind": KIND_NAMES[int(b.kind_table[i])], "c": float(b.c_table[i]),
-             "s0": float(b.s0_table[i]), "bonds": int(counts[i])} for i in range(1, len(b.c_table))]
+    return [
+        {
+            "code": i,
+            "kind": KIND_NAMES[int(b.kind_table[i])],
+            "c": float(b.c_table[i]),
+            "s0": float(b.s0_table[i]),
+            "bonds": int(counts[i]),
+        }
+        for i in range(1, len(b.c_table))
+    ]
 
 
-def run(case: Case, out: str | Path | None = None, *, quiet: bool = True, observers: Sequence = (),
-        model: Model | None = None, figures: bool = True, resume: bool = False, background=None) -> Result:
+def run(
+    case: Case,
+    out: str | Path | None = None,
+    *,
+    quiet: bool = True,
+    observers: Sequence = (),
+    model: Model | None = None,
+    figures: bool = True,
+    resume: bool = False,
+    background=None,
+) -> Result:
     """Run ``case``; write a run directory to ``out`` when given.  Returns a :class:`Result`.
 
     A dynamic run with ``out`` writes checkpoints beside it (``solver.checkpoint_every``,
@@ -94,15 +110,23 @@ def run(case: Case, out: str | Path | None = None, *, quiet: bool = True, observ
     start_recording()
     t0 = time.perf_counter()
     # a model built by the caller: its build (and compile) time counts as this run's
-    built_before = ((getattr(model, "build_seconds", 0.0), getattr(model, "build_compile_seconds", 0.0))
-                    if model is not None else (0.0, 0.0))
+    built_before = (
+        (getattr(model, "build_seconds", 0.0), getattr(model, "build_compile_seconds", 0.0))
+        if model is not None
+        else (0.0, 0.0)
+    )
     model = model or build_model(case)
     s = case.solver
     # a cold cache: the force kernel compiles here while the background process compiles the rest
     waited_for_compile = finish_warm_up(case, model, background)
     linear = s.kinematics == "linear"
-    summary: dict = {"name": case.name, "kind": s.kind, "nodes": model.nodes, "bonds": model.bonds.count,
-                     "kinematics": s.kinematics}
+    summary: dict = {
+        "name": case.name,
+        "kind": s.kind,
+        "nodes": model.nodes,
+        "bonds": model.bonds.count,
+        "kinematics": s.kinematics,
+    }
     ckpt = None
     if resume and (s.kind != "dynamic" or out is None):
         raise CaseError("resume: only dynamic runs with a run directory (out) have checkpoints")
@@ -116,8 +140,9 @@ def run(case: Case, out: str | Path | None = None, *, quiet: bool = True, observ
         if ckpt is not None and ckpt.state is not None:
             summary["resumed_from_step"] = ckpt.state.step
         v, history, snapshots = res.v, res.history, res.snapshots
-        summary.update(steps=s.steps, dt=s.dt, final_time=s.steps * s.dt,
-                       energy_balance_error=energy_balance_error(history))
+        summary.update(
+            steps=s.steps, dt=s.dt, final_time=s.steps * s.dt, energy_balance_error=energy_balance_error(history)
+        )
         summary.update(fracture_measures(model, history))
         if model.contact is not None:
             from icepd.analysis.contact import contact_measures
@@ -128,11 +153,17 @@ def run(case: Case, out: str | Path | None = None, *, quiet: bool = True, observ
         v, history, snapshots = np.zeros_like(res.u), res.history, res.snapshots
         summary.update(measures)
     else:
-        res = solve_static(model, linear=linear, tolerance=s.tolerance, max_iterations=s.max_iterations,
-                           check_every=s.check_every, quiet=quiet, precision=s.precision)
+        res = solve_static(
+            model,
+            linear=linear,
+            tolerance=s.tolerance,
+            max_iterations=s.max_iterations,
+            check_every=s.check_every,
+            quiet=quiet,
+            precision=s.precision,
+        )
         v, history, snapshots = np.zeros_like(res.u), res.history, []
-        summary.update(converged=res.converged, iterations=res.iterations, residual=res.residual,
-                       tolerance=s.tolerance)
+        summary.update(converged=res.converged, iterations=res.iterations, residual=res.residual, tolerance=s.tolerance)
     solve_end = time.perf_counter()
     # the solver's loop began wall_seconds before it returned; compiles inside it are not solver work
     in_solver = jit_seconds(solve_end - res.wall_seconds, solve_end)
@@ -147,12 +178,21 @@ def run(case: Case, out: str | Path | None = None, *, quiet: bool = True, observ
     grain = node_arrays(model, model.grain) if model.polycrystal is not None else None
     if model.polycrystal is not None:
         summary["grains"] = model.polycrystal.count
-    result = Result(case=case, model=model, kind=s.kind,
-                    x=node_arrays(model, np.stack(lat.coordinates)), u=node_arrays(model, res.u),
-                    v=node_arrays(model, v), damage=node_arrays(model, damage(lat, model.bonds)),
-                    region=node_arrays(model, lat.region).astype(np.int8),
-                    grid_index=np.column_stack([iy, ix]).astype(np.int32), grain=grain,
-                    history=history, summary=summary, snapshots=snapshots)
+    result = Result(
+        case=case,
+        model=model,
+        kind=s.kind,
+        x=node_arrays(model, np.stack(lat.coordinates)),
+        u=node_arrays(model, res.u),
+        v=node_arrays(model, v),
+        damage=node_arrays(model, damage(lat, model.bonds)),
+        region=node_arrays(model, lat.region).astype(np.int8),
+        grid_index=np.column_stack([iy, ix]).astype(np.int32),
+        grain=grain,
+        history=history,
+        summary=summary,
+        snapshots=snapshots,
+    )
     summary["wall_seconds"] = built_before[0] + time.perf_counter() - t0
     if out is not None:
         from icepd.output.run_dir import write_run  # h5py and meshio: only a run that writes

@@ -50,16 +50,22 @@ def run_kernels(case: Case) -> tuple:
     from icepd.kernels import bond_force, bond_state, integrate
 
     linear = case.solver.kinematics == "linear"
-    return (bond_force.PAIR_SWEEPS[linear], integrate.kick_drift, integrate.masked_square_sum,
-            integrate.sparse_dot, bond_state.damage_field, bond_state.broken_census, bond_state._first_seen)
+    return (
+        bond_force.PAIR_SWEEPS[linear],
+        integrate.kick_drift,
+        integrate.masked_square_sum,
+        integrate.sparse_dot,
+        bond_state.damage_field,
+        bond_state.broken_census,
+        bond_state._first_seen,
+    )
 
 
 def needs_warm_up(case: Case) -> bool:
     """True for a dynamic case (no indenters) some of whose kernels are not in numba's cache yet,
     with a model of at most :data:`icepd.model.memory.BUILD_TWICE_MAX_BYTES`."""
-    from icepd.model.memory import BUILD_TWICE_MAX_BYTES
     from icepd.kernels.cache import has_current_entry
-    from icepd.model.memory import case_memory_bytes
+    from icepd.model.memory import BUILD_TWICE_MAX_BYTES, case_memory_bytes
 
     if case.solver.kind != "dynamic" or case.indenter:
         return False
@@ -105,14 +111,22 @@ def finish_warm_up(case: Case, model: Model, background) -> float:
 def warm_up(case: Case) -> str:
     """Compile into numba's cache every kernel of a dynamic run of ``case`` but its force kernel:
     two steps (a history step each) with :class:`ZeroForceField`.  Returns what was done."""
-    from icepd.model import build_model
     from icepd.driver.solve import dynamic_solver_options
+    from icepd.model import build_model
     from icepd.solvers.explicit import solve_dynamic
 
     s = case.solver
-    case = dataclasses.replace(case, solver=dataclasses.replace(
-        s, steps=2, history_every=1, snapshot_every=1 if s.snapshot_every else 0, checkpoint_every=0,
-        checkpoint_seconds=0.0))
+    case = dataclasses.replace(
+        case,
+        solver=dataclasses.replace(
+            s,
+            steps=2,
+            history_every=1,
+            snapshot_every=1 if s.snapshot_every else 0,
+            checkpoint_every=0,
+            checkpoint_seconds=0.0,
+        ),
+    )
     model = build_model(case)
     options = dynamic_solver_options(case, model)
     solve_dynamic(model, **options, quiet=True, force_field=ZeroForceField)

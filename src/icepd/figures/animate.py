@@ -15,26 +15,28 @@ class AnimateError(ValueError):
     """The run directory cannot be animated (the message says why)."""
 
 
-def animate_run(run_dir: Path, out: Path | None = None, fps: int = 8, frame_png: Path | None = None,
-                frame: int = -1) -> Path:
+def animate_run(
+    run_dir: Path, out: Path | None = None, fps: int = 8, frame_png: Path | None = None, frame: int = -1
+) -> Path:
     """Write ``out`` (default ``RUN_DIR/damage.gif``); with ``frame_png`` also one frame
     (index ``frame`` of the snapshots) as a PNG.  Returns the GIF path."""
     import tomllib
 
     from matplotlib.animation import PillowWriter
 
-    from icepd.figures.draw import _plt
-    from icepd.output.run_dir import load_run
     from icepd.figures.contact import _frame, _grid_spacing, draw_damage_current, draw_indenters, indenters_from_toml
-    from icepd.output.run_dir import load_snapshots
+    from icepd.figures.draw import _plt
+    from icepd.output.run_dir import load_run, load_snapshots
 
     run_dir = Path(run_dir)
     if not (run_dir / "result.h5").is_file():
         raise AnimateError(f"{run_dir} is not a run directory (no result.h5)")
     snaps = load_snapshots(run_dir)
     if len(snaps) < 2:
-        raise AnimateError(f"{run_dir}: {len(snaps)} snapshot(s); an animation needs at least 2 "
-                           "(run the case with solver.snapshot_every > 0)")
+        raise AnimateError(
+            f"{run_dir}: {len(snaps)} snapshot(s); an animation needs at least 2 "
+            "(run the case with solver.snapshot_every > 0)"
+        )
     data = load_run(run_dir)
     case = tomllib.loads(data["case_toml"])
     inds = indenters_from_toml(data["case_toml"])
@@ -53,8 +55,15 @@ def animate_run(run_dir: Path, out: Path | None = None, fps: int = 8, frame_png:
     def draw(j: int):
         ax.clear()
         s = snaps[j]
-        draw_damage_current(ax, x, s["u"], s["damage"], real, dx,
-                            title=f"{case.get('name', '')}: damage at t = {s['time'] * 1e3:.4g} ms")
+        draw_damage_current(
+            ax,
+            x,
+            s["u"],
+            s["damage"],
+            real,
+            dx,
+            title=f"{case.get('name', '')}: damage at t = {s['time'] * 1e3:.4g} ms",
+        )
         draw_indenters(ax, inds, s["time"])
         _frame(ax, x[real], inds, s["time"], dx)
         ax.set_ylabel("y (mm)")
@@ -87,4 +96,3 @@ def frame_count(run_dir: Path) -> int:
     from icepd.output.run_dir import load_snapshots
 
     return len(load_snapshots(run_dir))
-

@@ -19,14 +19,16 @@ OUTLINE = {"color": "#4cc9f0", "lw": 1.6}
 
 def indenters_from_toml(case_toml: str) -> tuple:
     """The :class:`~icepd.model.rigid.Indenter` objects of a resolved case (its TOML text)."""
-    from icepd.case.schema import IndenterSpec
     from icepd.case.checks import _build
+    from icepd.case.schema import IndenterSpec
     from icepd.model.rigid import indenter_from_spec
 
     data = tomllib.loads(case_toml)
     iv = data.get("solver", {}).get("initial_velocity")
-    return tuple(indenter_from_spec(_build(IndenterSpec, d, f"indenter.{i}"), f"indenter.{i}", iv)
-                 for i, d in enumerate(data.get("indenter", [])))
+    return tuple(
+        indenter_from_spec(_build(IndenterSpec, d, f"indenter.{i}"), f"indenter.{i}", iv)
+        for i, d in enumerate(data.get("indenter", []))
+    )
 
 
 def draw_indenters(ax, indenters, t: float = 0.0, scale: float = 1e3, label: bool = False) -> None:
@@ -35,8 +37,18 @@ def draw_indenters(ax, indenters, t: float = 0.0, scale: float = 1e3, label: boo
 
     for i, ind in enumerate(indenters):
         xy = ind.outline(t) * scale
-        ax.add_patch(PolygonPatch(xy, closed=True, facecolor="#9aa5b1", edgecolor=OUTLINE["color"], lw=OUTLINE["lw"],
-                                  alpha=0.9, zorder=5, label="indenter" if (label and i == 0) else None))
+        ax.add_patch(
+            PolygonPatch(
+                xy,
+                closed=True,
+                facecolor="#9aa5b1",
+                edgecolor=OUTLINE["color"],
+                lw=OUTLINE["lw"],
+                alpha=0.9,
+                zorder=5,
+                label="indenter" if (label and i == 0) else None,
+            )
+        )
         ax.update_datalim(xy)
     ax.autoscale_view()
 
@@ -47,8 +59,18 @@ def draw_damage_current(ax, x, u, damage, real, dx: float, title: str = "", scal
     fig_w = ax.figure.get_figwidth() * ax.get_position().width * 72.0  # points across the axes
     span = max(np.ptp(pos[:, 0]), np.ptp(pos[:, 1]), 1e-12) + dx * scale
     size = (1.3 * fig_w * dx * scale / span) ** 2  # a little overlap: no gaps between the squares
-    art = ax.scatter(pos[:, 0], pos[:, 1], c=damage[real], s=size, marker="s", cmap="inferno", vmin=0.0, vmax=1.0,
-                     linewidths=0, rasterized=True)
+    art = ax.scatter(
+        pos[:, 0],
+        pos[:, 1],
+        c=damage[real],
+        s=size,
+        marker="s",
+        cmap="inferno",
+        vmin=0.0,
+        vmax=1.0,
+        linewidths=0,
+        rasterized=True,
+    )
     ax.set_aspect("equal")
     ax.set_title(title, fontsize=9)
     ax.set_xlabel("x (mm)")
@@ -68,8 +90,17 @@ def plot_contact_history(data: dict, path: Path, times: list[float] | None = Non
     t = hist["time"]
     n_maps = 3 if snaps else 0
     fig = plt.figure(figsize=(12, 7.2 if n_maps else 3.8))
-    gs = fig.add_gridspec(2 if n_maps else 1, max(n_maps, 1), height_ratios=[1.0, 1.35] if n_maps else [1.0],
-                          left=0.07, right=0.98, top=0.93, bottom=0.08, hspace=0.32, wspace=0.25)
+    gs = fig.add_gridspec(
+        2 if n_maps else 1,
+        max(n_maps, 1),
+        height_ratios=[1.0, 1.35] if n_maps else [1.0],
+        left=0.07,
+        right=0.98,
+        top=0.93,
+        bottom=0.08,
+        hspace=0.32,
+        wspace=0.25,
+    )
     ax = fig.add_subplot(gs[0, :])
     for i in range(len(inds)):
         ax.plot(t * 1e3, hist[f"indenter_{i}_load"] / 1e3, lw=0.9, label=f"indenter {i}: load along its direction")
@@ -79,9 +110,11 @@ def plot_contact_history(data: dict, path: Path, times: list[float] | None = Non
     if summary.get("peak_force") is not None:
         f = summary.get("dominant_frequency")
         freq = f"; dominant frequency {f:.3g} Hz" if f else ""
-        ax.set_title(f"peak {summary['peak_force'] / 1e3:.3g} kN, mean {summary['mean_force'] / 1e3:.3g} kN after "
-                     f"first contact; global pressure {summary['global_pressure'] / 1e6:.3g} MPa (peak / w h){freq}",
-                     fontsize=9)
+        ax.set_title(
+            f"peak {summary['peak_force'] / 1e3:.3g} kN, mean {summary['mean_force'] / 1e3:.3g} kN after "
+            f"first contact; global pressure {summary['global_pressure'] / 1e6:.3g} MPa (peak / w h){freq}",
+            fontsize=9,
+        )
     if n_maps:
         snap_t = np.array([s["time"] for s in snaps])
         if times is None:
@@ -93,8 +126,15 @@ def plot_contact_history(data: dict, path: Path, times: list[float] | None = Non
         for k, j in enumerate(picks):
             ax.axvline(snaps[j]["time"] * 1e3, color="0.5", lw=0.8, ls="--")
             mx = fig.add_subplot(gs[1, k])
-            art = draw_damage_current(mx, data["x"], snaps[j]["u"], snaps[j]["damage"], real, dx,
-                                      title=f"damage at t = {snaps[j]['time'] * 1e3:.3g} ms")
+            art = draw_damage_current(
+                mx,
+                data["x"],
+                snaps[j]["u"],
+                snaps[j]["damage"],
+                real,
+                dx,
+                title=f"damage at t = {snaps[j]['time'] * 1e3:.3g} ms",
+            )
             draw_indenters(mx, inds, snaps[j]["time"])
             _frame(mx, data["x"][real], inds, snaps[j]["time"], dx)
             if k == 0:
@@ -161,10 +201,16 @@ def contact_data_from_result(result) -> dict:
         return {}
     from icepd.output.result import node_arrays
 
-    snaps = [{"time": s["time"], "u": node_arrays(result.model, s["u"]), "damage": node_arrays(result.model, s["damage"])}
-             for s in result.snapshots]
-    return {"indenters": result.model.contact.indenters, "snapshots": snaps, "region": result.region,
-            "summary": result.summary}
+    snaps = [
+        {"time": s["time"], "u": node_arrays(result.model, s["u"]), "damage": node_arrays(result.model, s["damage"])}
+        for s in result.snapshots
+    ]
+    return {
+        "indenters": result.model.contact.indenters,
+        "snapshots": snaps,
+        "region": result.region,
+        "summary": result.summary,
+    }
 
 
 def contact_data_from_run(run_dir: Path, data: dict) -> dict:

@@ -41,8 +41,12 @@ def grid_image(values: np.ndarray, grid_index: np.ndarray) -> np.ndarray:
 
 def _extent(x: np.ndarray, grid_index: np.ndarray, scale: float = 1e3):
     dx = _spacing(x)
-    return [(x[:, 0].min() - dx / 2) * scale, (x[:, 0].max() + dx / 2) * scale,
-            (x[:, 1].min() - dx / 2) * scale, (x[:, 1].max() + dx / 2) * scale]
+    return [
+        (x[:, 0].min() - dx / 2) * scale,
+        (x[:, 0].max() + dx / 2) * scale,
+        (x[:, 1].min() - dx / 2) * scale,
+        (x[:, 1].max() + dx / 2) * scale,
+    ]
 
 
 def _spacing(x: np.ndarray) -> float:
@@ -51,8 +55,15 @@ def _spacing(x: np.ndarray) -> float:
 
 
 def draw_field(ax, x, grid_index, values, title, cmap="viridis", vmin=None, vmax=None, label=""):
-    img = ax.imshow(grid_image(values, grid_index), origin="lower", extent=_extent(x, grid_index),
-                    cmap=cmap, vmin=vmin, vmax=vmax, interpolation="nearest")
+    img = ax.imshow(
+        grid_image(values, grid_index),
+        origin="lower",
+        extent=_extent(x, grid_index),
+        cmap=cmap,
+        vmin=vmin,
+        vmax=vmax,
+        interpolation="nearest",
+    )
     ax.set_title(title)
     ax.set_xlabel("x (mm)")
     ax.set_ylabel("y (mm)")

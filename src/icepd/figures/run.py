@@ -7,13 +7,19 @@ run from its ``result.h5`` alone.
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
 
 from icepd.figures.draw import (
-    _extent, _legend_or_note, _plt, _run_figure, boundary_segments_from, draw_field, draw_segments, grid_image,
+    _extent,
+    _legend_or_note,
+    _plt,
+    _run_figure,
+    boundary_segments_from,
+    draw_field,
+    draw_segments,
+    grid_image,
 )
 from icepd.output.run_dir import load_run
 
@@ -116,8 +122,9 @@ def damage_montage(runs: list[dict], rows: list, cols: list, row_label: str, col
     import tomllib
 
     plt = _plt()
-    fig, axes = plt.subplots(len(rows), len(cols), figsize=(3.2 * len(cols), 3.0 * len(rows)),
-                             squeeze=False, constrained_layout=True)
+    fig, axes = plt.subplots(
+        len(rows), len(cols), figsize=(3.2 * len(cols), 3.0 * len(rows)), squeeze=False, constrained_layout=True
+    )
     for ax in axes.ravel():
         ax.set_xticks([])
         ax.set_yticks([])
@@ -130,9 +137,15 @@ def damage_montage(runs: list[dict], rows: list, cols: list, row_label: str, col
         lx, ly = case["plate"]["lx"], case["plate"]["ly"]
         real = data["region"] == 0
         ax = axes[r, c]
-        ax.imshow(grid_image(np.where(real, data["damage"], np.nan), data["grid_index"]), origin="lower",
-                  extent=_extent(data["x"], data["grid_index"]), cmap="inferno", vmin=0, vmax=1,
-                  interpolation="nearest")
+        ax.imshow(
+            grid_image(np.where(real, data["damage"], np.nan), data["grid_index"]),
+            origin="lower",
+            extent=_extent(data["x"], data["grid_index"]),
+            cmap="inferno",
+            vmin=0,
+            vmax=1,
+            interpolation="nearest",
+        )
         draw_segments(ax, boundary_segments_from(data, lx, ly), color="cyan", lw=0.3)
         if "indenter" in case:  # rigid bodies where they are at the end of the run
             from icepd.figures.contact import draw_indenters, indenters_from_toml
@@ -159,8 +172,13 @@ def figure_data(result) -> tuple[dict, float, float, str]:
     """The arguments of :func:`plot_arrays` for a :class:`~icepd.output.result.Result`:
     (arrays and shapes, plate lx (m), plate ly (m), title); plain data that pickles
     (the figure process of :mod:`icepd.driver.background` draws from it)."""
-    data = {"x": result.x, "grid_index": result.grid_index, "u": result.u, "damage": result.damage,
-            "history": result.history}
+    data = {
+        "x": result.x,
+        "grid_index": result.grid_index,
+        "u": result.u,
+        "damage": result.damage,
+        "history": result.history,
+    }
     if result.kind == "quasistatic":
         from icepd.figures.strength import snapshot_nodes
 
@@ -211,8 +229,15 @@ def draw_shapes(ax, model) -> list:
         ax.plot(xy[:, 0], xy[:, 1], color="k", lw=0.8, ls="--")
         centre = (xy[:-1, 0].mean(), xy[:-1, 1].mean())
         up = centre[1] < 0.5e3 * model.case.plate.ly  # label on the side towards the plate's middle
-        ax.annotate(cond.name, centre, textcoords="offset points", xytext=(0, 9 if up else -9), ha="center",
-                    va="bottom" if up else "top", fontsize=7)
+        ax.annotate(
+            cond.name,
+            centre,
+            textcoords="offset points",
+            xytext=(0, 9 if up else -9),
+            ha="center",
+            va="bottom" if up else "top",
+            fontsize=7,
+        )
     if any(bc.region is not None for bc in model.case.bc):
         handles.append(Line2D([], [], color="k", lw=0.8, ls="--", label="condition region"))
     ax.set_xlim(*limits[0])  # shapes reaching past the plate do not widen the view
@@ -240,7 +265,9 @@ def plot_setup(model, path: Path) -> Path:
     dx = lat.dx
     extent = [(x.min() - dx / 2) * 1e3, (x.max() + dx / 2) * 1e3, (y.min() - dx / 2) * 1e3, (y.max() + dx / 2) * 1e3]
     fig, ax = plt.subplots(figsize=(6.5, 6), constrained_layout=True)
-    ax.imshow(codes, origin="lower", extent=extent, cmap=ListedColormap(colors), vmin=-0.5, vmax=4.5, interpolation="nearest")
+    ax.imshow(
+        codes, origin="lower", extent=extent, cmap=ListedColormap(colors), vmin=-0.5, vmax=4.5, interpolation="nearest"
+    )
     if model.polycrystal is not None:
         from icepd.core.geometry import clip_outside
 

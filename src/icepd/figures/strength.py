@@ -51,8 +51,14 @@ def plot_force_displacement(data: dict, path: Path, lx: float, ly: float, title:
     if unstable.any():
         ax.plot(d_steps[unstable], f_steps[unstable], "x", color="C3", ms=7, label="unstable step (snap-back)")
     if summary.get("peak_force") is not None:
-        ax.plot(sign * summary["displacement_at_peak"] * 1e6, sign * summary["peak_force"], "*", ms=12, color="C1",
-                label=f"peak {abs(summary['peak_force']):.4g} N")
+        ax.plot(
+            sign * summary["displacement_at_peak"] * 1e6,
+            sign * summary["peak_force"],
+            "*",
+            ms=12,
+            color="C1",
+            label=f"peak {abs(summary['peak_force']):.4g} N",
+        )
     flipped = " (sign flipped)" if sign < 0 else ""
     ax.set_xlabel(f"prescribed displacement of '{summary.get('control_condition', '')}'{flipped} (µm)")
     ax.set_ylabel(f"reaction force{flipped} (N)")
@@ -93,11 +99,11 @@ def sweep_strength_plot(rows: list[dict], path: Path) -> Path:
         s = np.array([float(r["strength"]) for r in members]) / 1e6
         color = f"C{gbcs.index(gbc) % 10}"  # colour: GBC; marker and line: resolution
         marker, line = ("o", "-") if grids.index(nx) % 2 == 0 else ("s", "--")
-        ax.plot(d ** -0.5, s, marker, color=color, ms=3, alpha=0.5)
+        ax.plot(d**-0.5, s, marker, color=color, ms=3, alpha=0.5)
         sizes = np.unique(d)
         means = np.array([s[d == v].mean() for v in sizes])
         stds = np.array([s[d == v].std(ddof=1) if np.count_nonzero(d == v) > 1 else 0.0 for v in sizes])
-        ax.errorbar(sizes ** -0.5, means, yerr=stds, color=color, marker=marker, ls=line, capsize=3, label=label)
+        ax.errorbar(sizes**-0.5, means, yerr=stds, color=color, marker=marker, ls=line, capsize=3, label=label)
     ax.set_xlabel("d$^{-1/2}$ (mm$^{-1/2}$), d = mean grain size")
     ax.set_ylabel("tensile strength (MPa)")
     ax.set_title("tensile strength against grain size (mean ± std over microstructures)")

@@ -28,8 +28,17 @@ def plot_validation(model, x, gi, u_pd, u_fem, sol, out: Path, report: dict, cb=
         cmap = "RdBu_r" if a == 0 else "viridis"
         draw_field(axes[0], x, gi, pd, f"PD {name} (µm), {kin}", cmap=cmap, vmin=lo, vmax=hi, label="µm")
         draw_field(axes[1], x, gi, fe, f"FEM {name} (µm)", cmap=cmap, vmin=lo, vmax=hi, label="µm")
-        draw_field(axes[2], x, gi, d, f"PD − FEM (µm), rel. L2 {report[name]['rel_l2'] * 100:.2f}%",
-                   cmap="RdBu_r", vmin=-dm, vmax=dm, label="µm")
+        draw_field(
+            axes[2],
+            x,
+            gi,
+            d,
+            f"PD − FEM (µm), rel. L2 {report[name]['rel_l2'] * 100:.2f}%",
+            cmap="RdBu_r",
+            vmin=-dm,
+            vmax=dm,
+            label="µm",
+        )
         for ax in axes:
             draw_segments(ax, segments, color="k", lw=0.4)
         fig.suptitle(f"{case.name}: {name}, PD ({case.grid.nx}×{case.grid.ny}, δ = {case.horizon * 1e3:.4g} mm) vs FEM")
@@ -56,12 +65,34 @@ def plot_validation(model, x, gi, u_pd, u_fem, sol, out: Path, report: dict, cb=
     step = max(1, int(col.sum()) // 50)
     stepr = max(1, int(row.sum()) // 50)
     for a, name in enumerate(("u_x", "u_y")):
-        _profile_panel(axes[a, 0], fine_y, fem_col[:, a], cb_col[:, a] if cb is not None else None, cb_label,
-                       x[col, 1], u_pd[col, a], step, kin, name, "y",
-                       f"{name} along the vertical centre line x = {xc * 1e3:.4g} mm")
-        _profile_panel(axes[a, 1], fine_x, fem_row[:, a], cb_row[:, a] if cb is not None else None, cb_label,
-                       x[row, 0], u_pd[row, a], stepr, kin, name, "x",
-                       f"{name} along the horizontal centre line y = {yc * 1e3:.4g} mm")
+        _profile_panel(
+            axes[a, 0],
+            fine_y,
+            fem_col[:, a],
+            cb_col[:, a] if cb is not None else None,
+            cb_label,
+            x[col, 1],
+            u_pd[col, a],
+            step,
+            kin,
+            name,
+            "y",
+            f"{name} along the vertical centre line x = {xc * 1e3:.4g} mm",
+        )
+        _profile_panel(
+            axes[a, 1],
+            fine_x,
+            fem_row[:, a],
+            cb_row[:, a] if cb is not None else None,
+            cb_label,
+            x[row, 0],
+            u_pd[row, a],
+            stepr,
+            kin,
+            name,
+            "x",
+            f"{name} along the horizontal centre line y = {yc * 1e3:.4g} mm",
+        )
     fig.suptitle(f"{case.name}: PD vs FEM along the centre lines")
     paths.append(out / "profiles.png")
     fig.savefig(paths[-1], dpi=110)
@@ -75,8 +106,15 @@ def _profile_panel(ax, fine, fem_vals, cb_vals, cb_label, pd_pos, pd_vals, step,
     ax.plot(fine * 1e3, fem_vals * 1e6, "k-", lw=1.2, label="FEM (linear)")
     if cb_vals is not None:
         ax.plot(fine * 1e3, cb_vals * 1e6, "C0--", lw=1.2, label=cb_label)
-    ax.plot(pd_pos[order][::step] * 1e3, pd_vals[order][::step] * 1e6, "o", ms=3.5, mfc="none",
-            color="C3", label=f"PD ({kin})")
+    ax.plot(
+        pd_pos[order][::step] * 1e3,
+        pd_vals[order][::step] * 1e6,
+        "o",
+        ms=3.5,
+        mfc="none",
+        color="C3",
+        label=f"PD ({kin})",
+    )
     ax.set_xlabel(f"{axis} (mm)")
     ax.set_ylabel(f"{name} (µm)")
     ax.set_title(title)

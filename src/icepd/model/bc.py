@@ -32,8 +32,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from icepd.core import geometry
 from icepd.case import Case, CaseError
+from icepd.core import geometry
 from icepd.model.lattice import Lattice
 
 AXIS = {"x": 0, "y": 1}
@@ -207,27 +207,42 @@ def build_loads(case: Case, lattice: Lattice) -> Loads:
             no_fail |= mask
         if bc.type in KINEMATIC and bc.edge is not None:
             edges.append(bc.edge)
-        conditions.append(ConditionNodes(name=bc.name or where, type=bc.type, mask=mask, components=comps,
-                                         value=bc.value, edge=bc.edge))
+        conditions.append(
+            ConditionNodes(
+                name=bc.name or where, type=bc.type, mask=mask, components=comps, value=bc.value, edge=bc.edge
+            )
+        )
     x, y = lattice.coordinates
     for i, r in enumerate(case.no_fail):
         zone = (x >= r.xmin) & (x <= r.xmax) & (y >= r.ymin) & (y <= r.ymax) & lattice.exists
         if not zone.any():
-            raise CaseError(f"no_fail.{i}: the box x in [{r.xmin:g}, {r.xmax:g}], y in [{r.ymin:g}, {r.ymax:g}] (m) "
-                            f"holds no node (nodes at ((i + 1/2) dx, (j + 1/2) dx), dx = {lattice.dx:.6g} m, "
-                            "virtual layers outside the plate included)")
+            raise CaseError(
+                f"no_fail.{i}: the box x in [{r.xmin:g}, {r.xmax:g}], y in [{r.ymin:g}, {r.ymax:g}] (m) "
+                f"holds no node (nodes at ((i + 1/2) dx, (j + 1/2) dx), dx = {lattice.dx:.6g} m, "
+                "virtual layers outside the plate included)"
+            )
         no_fail |= zone
     held |= ~lattice.exists[None]
     displaced &= ~held
     prescribed = held | driven | displaced
     for i, (bc, cond) in enumerate(zip(case.bc, conditions)):
         if bc.type in ("traction", "force") and np.any(prescribed[AXIS[bc.component]][cond.mask]):
-            raise CaseError(f"bc.{i}: loads nodes whose u_{bc.component} another condition prescribes "
-                            "(the force there would be lost); keep force and prescribed nodes apart")
-    return Loads(held=held, driven=driven & ~held & ~displaced, velocity=velocity, ramp=ramp, body_force=body,
-                 no_fail=no_fail & lattice.exists, reaction_edges=tuple(dict.fromkeys(edges)),
-                 displaced=displaced, displacement=np.where(displaced, displacement, 0.0),
-                 conditions=tuple(conditions))
+            raise CaseError(
+                f"bc.{i}: loads nodes whose u_{bc.component} another condition prescribes "
+                "(the force there would be lost); keep force and prescribed nodes apart"
+            )
+    return Loads(
+        held=held,
+        driven=driven & ~held & ~displaced,
+        velocity=velocity,
+        ramp=ramp,
+        body_force=body,
+        no_fail=no_fail & lattice.exists,
+        reaction_edges=tuple(dict.fromkeys(edges)),
+        displaced=displaced,
+        displacement=np.where(displaced, displacement, 0.0),
+        conditions=tuple(conditions),
+    )
 
 
 def _claim(owner: np.ndarray, mask: np.ndarray, i: int, bcs, comp: str, where: str) -> None:
@@ -236,7 +251,9 @@ def _claim(owner: np.ndarray, mask: np.ndarray, i: int, bcs, comp: str, where: s
     taken = owner[mask]
     for j in np.unique(taken[taken >= 0]):
         other = bcs[int(j)]
-        if (other.type, other.value if other.type != "fixed" else None) != \
-                (bcs[i].type, bcs[i].value if bcs[i].type != "fixed" else None):
+        if (other.type, other.value if other.type != "fixed" else None) != (
+            bcs[i].type,
+            bcs[i].value if bcs[i].type != "fixed" else None,
+        ):
             raise CaseError(f"{where}: prescribes u_{comp} of nodes that bc.{int(j)} ({other.type}) also prescribes")
     owner[mask] = i

@@ -18,7 +18,12 @@ from icepd.model.lattice import Lattice, neighbour_view
 
 KIND_NONE, KIND_TYPE1, KIND_TYPE2, KIND_GRAIN_BOUNDARY = 0, 1, 2, 3
 TIP_TOLERANCE = 1e-9
-KIND_NAMES = {KIND_NONE: "none", KIND_TYPE1: "interior type 1", KIND_TYPE2: "interior type 2", KIND_GRAIN_BOUNDARY: "grain boundary"}
+KIND_NAMES = {
+    KIND_NONE: "none",
+    KIND_TYPE1: "interior type 1",
+    KIND_TYPE2: "interior type 2",
+    KIND_GRAIN_BOUNDARY: "grain boundary",
+}
 
 
 @dataclass
@@ -222,8 +227,14 @@ class BondLaw:
     c_by_grain_direction: np.ndarray | None = None
 
 
-def fitted_offset_bonds(c_by_grain_direction: np.ndarray, d: int, g_i: np.ndarray, g_j: np.ndarray,
-                        s0_interior: float, s0_grain_boundary: float):
+def fitted_offset_bonds(
+    c_by_grain_direction: np.ndarray,
+    d: int,
+    g_i: np.ndarray,
+    g_j: np.ndarray,
+    s0_interior: float,
+    s0_grain_boundary: float,
+):
     """(c, s0, kind) of the bonds of one stencil offset under the fitted law.
 
     ``d``: the offset's lattice-direction index; ``g_i``/``g_j``: grain ids of
@@ -263,14 +274,19 @@ def offset_bonds(lattice: Lattice, law: BondLaw, k: int) -> tuple[np.ndarray, np
     match_i = law.grain_direction[g_i] == d
     match_j = (law.grain_direction[np.maximum(g_j, 0)] == d) & (g_j >= 0)
     interior = g_i == g_j
-    c = np.where(interior, law.c1 + np.where(match_i, c2, 0.0),
-                 law.c1 + material.grain_boundary_c2eq(law.c1, c2, c2, match_i, match_j))
+    c = np.where(
+        interior,
+        law.c1 + np.where(match_i, c2, 0.0),
+        law.c1 + material.grain_boundary_c2eq(law.c1, c2, c2, match_i, match_j),
+    )
     kind = np.where(interior, np.where(match_i, KIND_TYPE2, KIND_TYPE1), KIND_GRAIN_BOUNDARY).astype(np.int8)
     s0 = np.where(interior, law.s0_interior, law.s0_grain_boundary)
     return c, s0, kind
 
 
-def assign_bonds(lattice: Lattice, law: BondLaw, cut: np.ndarray, no_fail: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def assign_bonds(
+    lattice: Lattice, law: BondLaw, cut: np.ndarray, no_fail: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Per-bond (c, s0, kind), each (K, NY, NX), from the bond law (:func:`offset_bonds`,
     mirrored); ``no_fail`` (K, NY, NX) bonds get s0 = inf.  Bonds that do not exist or
     are cut get kind 0 and c = 0.
@@ -303,10 +319,13 @@ class ClassTable:
         from icepd.kernels.bond_state import first_seen_classes
 
         flat = seen[: c.size]
-        c_vals, s_vals, k_vals = first_seen_classes(np.ascontiguousarray(c, dtype=np.float64).ravel(),
-                                                    np.ascontiguousarray(s0, dtype=np.float64).ravel(),
-                                                    np.ascontiguousarray(kind, dtype=np.int8).ravel(),
-                                                    np.ascontiguousarray(alive).ravel(), flat)
+        c_vals, s_vals, k_vals = first_seen_classes(
+            np.ascontiguousarray(c, dtype=np.float64).ravel(),
+            np.ascontiguousarray(s0, dtype=np.float64).ravel(),
+            np.ascontiguousarray(kind, dtype=np.int8).ravel(),
+            np.ascontiguousarray(alive).ravel(),
+            flat,
+        )
         local = np.zeros(len(c_vals) + 1, dtype=np.int64)  # flat == -1 (not alive) reads the last entry: 0
         for i, key in enumerate(zip(c_vals.tolist(), s_vals.tolist(), k_vals.tolist())):
             local[i] = self.index.setdefault(key, len(self.index) + 1)
@@ -340,8 +359,15 @@ def compress(c: np.ndarray, s0: np.ndarray, kind: np.ndarray, geometric: np.ndar
     provisional = classes.add(c, s0, kind, kind != KIND_NONE, np.empty(c.size, dtype=np.int64))
     rank, c_table, s0_table, kind_table, _ = classes.tables()
     code = rank[provisional]
-    return BondSet(code=code, initial_code=code.copy(), geometric=geometric, precrack_cut=cut,
-                   c_table=c_table, s0_table=s0_table, kind_table=kind_table)
+    return BondSet(
+        code=code,
+        initial_code=code.copy(),
+        geometric=geometric,
+        precrack_cut=cut,
+        c_table=c_table,
+        s0_table=s0_table,
+        kind_table=kind_table,
+    )
 
 
 def build_bonds(lattice: Lattice, law: BondLaw, precracks=(), no_fail_nodes: np.ndarray | None = None) -> BondSet:
@@ -375,8 +401,15 @@ def build_bonds(lattice: Lattice, law: BondLaw, precracks=(), no_fail_nodes: np.
         np.take(rank, provisional[p], out=code[k])
         mirror_offset(st, code, k)
     del provisional
-    return BondSet(code=code, initial_code=code.copy(), geometric=geometric, precrack_cut=cut,
-                   c_table=c_table, s0_table=s0_table, kind_table=kind_table)
+    return BondSet(
+        code=code,
+        initial_code=code.copy(),
+        geometric=geometric,
+        precrack_cut=cut,
+        c_table=c_table,
+        s0_table=s0_table,
+        kind_table=kind_table,
+    )
 
 
 def damage(lattice: Lattice, bonds: BondSet, code: np.ndarray | None = None) -> np.ndarray:

@@ -13,12 +13,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from icepd.model import bonds as bondlib
-from icepd.core import material
-from icepd.model.bc import Loads, build_loads, required_layers
 from icepd.case import Case, CaseError
-from icepd.model.contact import ContactSetup, build_contact
+from icepd.core import material
 from icepd.core.geometry import cutout_shapes
+from icepd.model import bonds as bondlib
+from icepd.model.bc import Loads, build_loads, required_layers
+from icepd.model.contact import ContactSetup, build_contact
 from icepd.model.grains import Polycrystal, load_grains_csv, make_polycrystal, polycrystal_from_arrays
 from icepd.model.lattice import Lattice, make_lattice
 
@@ -79,8 +79,12 @@ class Model:
         k = self.constants
         if self.polycrystal is None:
             return {}
-        out = {"crystal": k["crystal"], "q_given": list(k["q_given"]), "q_represented": list(k["q_represented"]),
-               "q_distance": k["q_distance"]}
+        out = {
+            "crystal": k["crystal"],
+            "q_given": list(k["q_given"]),
+            "q_represented": list(k["q_represented"]),
+            "q_distance": k["q_distance"],
+        }
         if "fit_residual_max" in k:
             out["fit_residual_max"] = k["fit_residual_max"]
         return out
@@ -97,8 +101,9 @@ class Model:
         (:func:`icepd.model.memory.estimate_bytes`, the formula the pre-run memory check uses)."""
         from icepd.model.memory import estimate_bytes
 
-        return estimate_bytes(self.lattice.shape, self.lattice.stencil.size, self.bonds.code.itemsize,
-                              vtu=self.case.output.vtu)
+        return estimate_bytes(
+            self.lattice.shape, self.lattice.stencil.size, self.bonds.code.itemsize, vtu=self.case.output.vtu
+        )
 
 
 def polycrystal_for(case: Case) -> Polycrystal:
@@ -117,7 +122,9 @@ def polycrystal_for(case: Case) -> Polycrystal:
             if theta is None:
                 theta = np.random.default_rng(g.seed).uniform(0.0, math.pi, len(g.seeds))
             return polycrystal_from_arrays(np.asarray(g.seeds, dtype=float), theta)
-        return make_polycrystal(p.lx, p.ly, count=g.count, mean_size=g.mean_size, seed=g.seed, theta=theta, relax=g.relax)
+        return make_polycrystal(
+            p.lx, p.ly, count=g.count, mean_size=g.mean_size, seed=g.seed, theta=theta, relax=g.relax
+        )
     except ValueError as exc:
         raise CaseError(f"grains: {exc}") from None
 
@@ -148,18 +155,29 @@ def fitted_crystal(case: Case, lattice: Lattice, polycrystal: Polycrystal, const
     c_fit, residual = crystal_fit.fit_grain_constants(lattice, q_target, polycrystal.theta)
     worst = int(np.argmax(residual))
     if residual[worst] > crystal_fit.EXACT_FIT:
-        warnings.warn(f"material.crystal = 'fitted': no exact non-negative bond constants for "
-                      f"{int(np.count_nonzero(residual > crystal_fit.EXACT_FIT))} of {len(residual)} grains; "
-                      f"using the best non-negative fit (worst: grain {worst}, relative stiffness misfit "
-                      f"{residual[worst]:.3g})", stacklevel=2)
-    constants.update({
-        "crystal": "fitted", "calibration": 1.0, "c1": None,
-        "q11": target[0], "q22": target[1], "q12": target[2], "q66": target[3],
-        "q_given": list(given), "q_represented": list(target),
-        "q_distance": crystal_fit.tensor_distance(q_given, q_target) / crystal_fit.tensor_norm(q_given),
-        "fit_residual_max": float(residual.max()),
-        "c_by_grain_direction": c_fit,
-    })
+        warnings.warn(
+            f"material.crystal = 'fitted': no exact non-negative bond constants for "
+            f"{int(np.count_nonzero(residual > crystal_fit.EXACT_FIT))} of {len(residual)} grains; "
+            f"using the best non-negative fit (worst: grain {worst}, relative stiffness misfit "
+            f"{residual[worst]:.3g})",
+            stacklevel=2,
+        )
+    constants.update(
+        {
+            "crystal": "fitted",
+            "calibration": 1.0,
+            "c1": None,
+            "q11": target[0],
+            "q22": target[1],
+            "q12": target[2],
+            "q66": target[3],
+            "q_given": list(given),
+            "q_represented": list(target),
+            "q_distance": crystal_fit.tensor_distance(q_given, q_target) / crystal_fit.tensor_norm(q_given),
+            "fit_residual_max": float(residual.max()),
+            "c_by_grain_direction": c_fit,
+        }
+    )
     return c_fit
 
 
@@ -181,9 +199,11 @@ def check_precracks_cut(case: Case, lattice: Lattice, bonds: bondlib.BondSet) ->
         t = np.clip(((xs - ax) * vx + (ys - ay) * vy) / (vx * vx + vy * vy), 0.0, 1.0)
         near = np.hypot(xs - (ax + t * vx), ys - (ay + t * vy)) <= lattice.stencil.horizon
         if not near.any():
-            raise CaseError(f"precrack.{i}: the segment {pc.start} -> {pc.end} (m) crosses no bond between "
-                            f"nodes (grid spacing dx = {lattice.dx:.6g} m); make it cross the plate's bonds, "
-                            "e.g. longer than dx")
+            raise CaseError(
+                f"precrack.{i}: the segment {pc.start} -> {pc.end} (m) crosses no bond between "
+                f"nodes (grid spacing dx = {lattice.dx:.6g} m); make it cross the plate's bonds, "
+                "e.g. longer than dx"
+            )
 
 
 def build_model(case: Case) -> Model:
@@ -200,8 +220,17 @@ def build_model(case: Case) -> Model:
     start_recording()
     t_build = time.perf_counter()
     p, g, m = case.plate, case.grid, case.material
-    lattice = make_lattice(p.lx, p.ly, g.nx, g.ny, case.horizon, p.thickness, required_layers(case), g.partial_volume,
-                           cutouts=cutout_shapes(case))
+    lattice = make_lattice(
+        p.lx,
+        p.ly,
+        g.nx,
+        g.ny,
+        case.horizon,
+        p.thickness,
+        required_layers(case),
+        g.partial_volume,
+        cutouts=cutout_shapes(case),
+    )
     kappa = bondlib.calibration_factor(lattice) if m.calibrate else 1.0
     if m.model == "isotropic":
         q11, q22, q12, _ = material.isotropic_q(m.E)
@@ -210,8 +239,15 @@ def build_model(case: Case) -> Model:
     c1 = kappa * material.c1_constant(q12, case.horizon, p.thickness)
     s0 = interior_critical_stretch(case)
     s0_gb = material.grain_boundary_critical_stretch(s0, m.gbc)
-    constants = {"c1": c1, "calibration": kappa, "s0_interior": s0, "s0_grain_boundary": s0_gb,
-                 "q11": q11, "q22": q22, "q12": q12}
+    constants = {
+        "c1": c1,
+        "calibration": kappa,
+        "s0_interior": s0,
+        "s0_grain_boundary": s0_gb,
+        "q11": q11,
+        "q22": q22,
+        "q12": q12,
+    }
     polycrystal, grain, grain_direction = None, np.full(lattice.shape, -1, dtype=np.int32), None
     law = bondlib.BondLaw(c1=c1, s0_interior=s0, s0_grain_boundary=s0_gb)
     if m.model == "ice":
@@ -220,21 +256,46 @@ def build_model(case: Case) -> Model:
         grain = polycrystal.grain_of(np.column_stack([x.ravel(), y.ravel()])).reshape(lattice.shape).astype(np.int32)
         if m.crystal == "fitted":  # exact angles, no snapping: grain_direction stays None
             c_fit = fitted_crystal(case, lattice, polycrystal, constants)
-            law = bondlib.BondLaw(c1=c1, s0_interior=s0, s0_grain_boundary=s0_gb, grain=grain,
-                                  c_by_grain_direction=c_fit)
+            law = bondlib.BondLaw(
+                c1=c1, s0_interior=s0, s0_grain_boundary=s0_gb, grain=grain, c_by_grain_direction=c_fit
+            )
         else:
             grain_direction = bondlib.snap_angles(polycrystal.theta, bondlib.lattice_directions(lattice))
             c2 = bondlib.type2_constants(lattice, q11, q22)
             constants["c2_by_direction"] = c2.tolist()
-            constants.update({"crystal": "paper", "q66": q12, "q_given": [q11, q22, q12, q12],
-                              "q_represented": [q11, q22, q12, q12], "q_distance": 0.0})
-            law = bondlib.BondLaw(c1=c1, s0_interior=s0, s0_grain_boundary=s0_gb, c2_by_direction=c2,
-                                  grain=grain, grain_direction=grain_direction)
+            constants.update(
+                {
+                    "crystal": "paper",
+                    "q66": q12,
+                    "q_given": [q11, q22, q12, q12],
+                    "q_represented": [q11, q22, q12, q12],
+                    "q_distance": 0.0,
+                }
+            )
+            law = bondlib.BondLaw(
+                c1=c1,
+                s0_interior=s0,
+                s0_grain_boundary=s0_gb,
+                c2_by_direction=c2,
+                grain=grain,
+                grain_direction=grain_direction,
+            )
     loads = build_loads(case, lattice)
     segments = [(tuple(pc.start), tuple(pc.end)) for pc in case.precrack]
     bonds = bondlib.build_bonds(lattice, law, segments, loads.no_fail)
     check_precracks_cut(case, lattice, bonds)
     contact = build_contact(case, lattice, bondlib.stable_time_step(lattice, bonds, m.density), m.density, bonds)
-    return Model(contact=contact, case=case, lattice=lattice, bonds=bonds, loads=loads, density=m.density,
-                 polycrystal=polycrystal, grain=grain, grain_direction=grain_direction, constants=constants,
-                 build_seconds=time.perf_counter() - t_build, build_compile_seconds=jit_seconds(t_build))
+    return Model(
+        contact=contact,
+        case=case,
+        lattice=lattice,
+        bonds=bonds,
+        loads=loads,
+        density=m.density,
+        polycrystal=polycrystal,
+        grain=grain,
+        grain_direction=grain_direction,
+        constants=constants,
+        build_seconds=time.perf_counter() - t_build,
+        build_compile_seconds=jit_seconds(t_build),
+    )

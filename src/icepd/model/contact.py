@@ -38,8 +38,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from icepd.case import Case, CaseError
-from icepd.kernels.contact import ROW_FIELDS, contact_forces, self_contact_forces
-from icepd.model.rigid import CIRCLE, Indenter, indenters_of
+from icepd.model.rigid import Indenter, indenters_of
 
 #: default contact distance in grid spacings
 DISTANCE_FACTOR = 0.5
@@ -104,16 +103,20 @@ class ContactSetup:
         bond_bound = math.sqrt(2.0 * density / self.bond_stiffness)
         if bound < dt <= bond_bound:
             p = self.penalties
-            k_max = (2.0 * density / dt ** 2 - self.bond_stiffness) / p
+            k_max = (2.0 * density / dt**2 - self.bond_stiffness) / p
             form = "k" if p == 1 else f"{p} k"
-            return (f"contact.stiffness: {self.stiffness:.4g} N/m^4 makes solver.dt = {dt:.4g} s unstable: with "
-                    f"contact the bound is sqrt(2 rho / (K + {form})) = {bound:.4g} s (K = {self.bond_stiffness:.4g} N/m^4, "
-                    f"the bonds' node stiffness); choose contact.stiffness <= {k_max:.3g} or solver.dt <= {bound:.3g}")
+            return (
+                f"contact.stiffness: {self.stiffness:.4g} N/m^4 makes solver.dt = {dt:.4g} s unstable: with "
+                f"contact the bound is sqrt(2 rho / (K + {form})) = {bound:.4g} s (K = {self.bond_stiffness:.4g} N/m^4, "
+                f"the bonds' node stiffness); choose contact.stiffness <= {k_max:.3g} or solver.dt <= {bound:.3g}"
+            )
         for ind in self.indenters:
             step = float(np.hypot(*ind.velocity)) * dt
             if step > 0.5 * self.distance:
-                return (f"solver.dt: {ind.label} moves {step:.3g} m per step, more than half the contact distance "
-                        f"({0.5 * self.distance:.3g} m); choose solver.dt <= {0.5 * self.distance / (step / dt):.3g}")
+                return (
+                    f"solver.dt: {ind.label} moves {step:.3g} m per step, more than half the contact distance "
+                    f"({0.5 * self.distance:.3g} m); choose solver.dt <= {0.5 * self.distance / (step / dt):.3g}"
+                )
         return None
 
 
@@ -139,7 +142,7 @@ def build_contact(case: Case, lattice, bond_time_step: float, density: float, bo
         return None
     dx = lattice.dx
     distance = float(spec.distance) if spec is not None and spec.distance is not None else DISTANCE_FACTOR * dx
-    bond_k = 2.0 * density / bond_time_step ** 2
+    bond_k = 2.0 * density / bond_time_step**2
     v_a = approach_speed(case)
     speed_k = density * (SPEED_MARGIN * v_a / distance) ** 2
     given = spec is not None and spec.stiffness is not None
@@ -147,9 +150,11 @@ def build_contact(case: Case, lattice, bond_time_step: float, density: float, bo
         k = float(spec.stiffness)
         k_min = density * (2.0 * v_a / distance) ** 2
         if k < k_min:
-            raise CaseError(f"contact.stiffness: {k:.4g} N/m^4 is too soft for the approach speed {v_a:.3g} m/s: an "
-                            f"unbonded node would go deeper than half the contact distance (v sqrt(rho / k) > d_c / 2); "
-                            f"use contact.stiffness >= {k_min:.3g}")
+            raise CaseError(
+                f"contact.stiffness: {k:.4g} N/m^4 is too soft for the approach speed {v_a:.3g} m/s: an "
+                f"unbonded node would go deeper than half the contact distance (v sqrt(rho / k) > d_c / 2); "
+                f"use contact.stiffness >= {k_min:.3g}"
+            )
     else:
         k = max(bond_k, speed_k)
     indenters = indenters_of(case)
@@ -163,20 +168,41 @@ def build_contact(case: Case, lattice, bond_time_step: float, density: float, bo
                 f"{ind.label}: overlaps the ice at t = 0: the node at ({x[real][j]:.4g}, {y[real][j]:.4g}) m is "
                 f"{d[j]:.3g} m from the body's surface (< 0: inside), closer than the contact distance "
                 f"{distance:.3g} m; place the body at least that far from every node (a face on the plate's edge "
-                "is dx/2 from the first nodes)")
+                "is dx/2 from the first nodes)"
+            )
     p = case.plate
-    return ContactSetup(indenters=indenters, stiffness=k, stiffness_given=given, distance=distance,
-                        mu=float(spec.mu) if spec is not None else 0.0, bond_stiffness=bond_k, approach_speed=v_a,
-                        active=np.ascontiguousarray(real, dtype=np.uint8), x_first=float(x[0, 0]),
-                        y_first=float(y[0, 0]), dx=dx, volume=lattice.volume, thickness=p.thickness,
-                        density=density, self_contact=self_contact,
-                        self_distance=(float(spec.self_distance) if self_contact and spec.self_distance is not None
-                                       else SELF_DISTANCE_FACTOR * dx),
-                        lattice=lattice if self_contact else None, bonds=bonds if self_contact else None)
+    return ContactSetup(
+        indenters=indenters,
+        stiffness=k,
+        stiffness_given=given,
+        distance=distance,
+        mu=float(spec.mu) if spec is not None else 0.0,
+        bond_stiffness=bond_k,
+        approach_speed=v_a,
+        active=np.ascontiguousarray(real, dtype=np.uint8),
+        x_first=float(x[0, 0]),
+        y_first=float(y[0, 0]),
+        dx=dx,
+        volume=lattice.volume,
+        thickness=p.thickness,
+        density=density,
+        self_contact=self_contact,
+        self_distance=(
+            float(spec.self_distance) if self_contact and spec.self_distance is not None else SELF_DISTANCE_FACTOR * dx
+        ),
+        lattice=lattice if self_contact else None,
+        bonds=bonds if self_contact else None,
+    )
 
 
 def contact_info(setup: ContactSetup) -> dict:
     """For ``icepd info``: penalty, distance, friction, the indenters' widths."""
-    return {"contact_stiffness": setup.stiffness, "contact_stiffness_default": not setup.stiffness_given,
-            "contact_bond_stiffness": setup.bond_stiffness, "contact_distance": setup.distance, "contact_mu": setup.mu,
-            "approach_speed": setup.approach_speed, "indenter_widths": [ind.width for ind in setup.indenters]}
+    return {
+        "contact_stiffness": setup.stiffness,
+        "contact_stiffness_default": not setup.stiffness_given,
+        "contact_bond_stiffness": setup.bond_stiffness,
+        "contact_distance": setup.distance,
+        "contact_mu": setup.mu,
+        "approach_speed": setup.approach_speed,
+        "indenter_widths": [ind.width for ind in setup.indenters],
+    }

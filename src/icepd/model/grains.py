@@ -70,9 +70,7 @@ class Polycrystal:
             raise ValueError("seeds must be pairwise distinct (found a repeated seed)")
         theta = np.array(self.theta, dtype=np.float64)
         if theta.shape != (seeds.shape[0],):
-            raise ValueError(
-                f"theta must have shape ({seeds.shape[0]},) (one angle per seed), got {theta.shape}"
-            )
+            raise ValueError(f"theta must have shape ({seeds.shape[0]},) (one angle per seed), got {theta.shape}")
         theta = _reduce_angle(theta, "theta")
         seeds.flags.writeable = False
         theta.flags.writeable = False
@@ -325,8 +323,15 @@ def _lloyd_step(seeds: np.ndarray, lx: float, ly: float) -> np.ndarray:
     each original seed is exactly its cell clipped to the plate.
     """
     x, y = seeds[:, 0], seeds[:, 1]
-    mirrored = np.vstack([seeds, np.column_stack([-x, y]), np.column_stack([2 * lx - x, y]),
-                          np.column_stack([x, -y]), np.column_stack([x, 2 * ly - y])])
+    mirrored = np.vstack(
+        [
+            seeds,
+            np.column_stack([-x, y]),
+            np.column_stack([2 * lx - x, y]),
+            np.column_stack([x, -y]),
+            np.column_stack([x, 2 * ly - y]),
+        ]
+    )
     from scipy.spatial import Voronoi
 
     vor = Voronoi(mirrored)

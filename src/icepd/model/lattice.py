@@ -136,7 +136,10 @@ class Lattice:
     @property
     def shape(self) -> tuple[int, int]:
         """(NY, NX): the full grid including virtual layers."""
-        return (self.ny + self.layers["bottom"] + self.layers["top"], self.nx + self.layers["left"] + self.layers["right"])
+        return (
+            self.ny + self.layers["bottom"] + self.layers["top"],
+            self.nx + self.layers["left"] + self.layers["right"],
+        )
 
     @property
     def volume(self) -> float:
@@ -280,11 +283,27 @@ class Lattice:
         return points, cells
 
 
-def make_lattice(lx: float, ly: float, nx: int, ny: int, horizon: float, thickness: float, layers: dict,
-                 partial_volume: bool = True, cutouts=()) -> Lattice:
+def make_lattice(
+    lx: float,
+    ly: float,
+    nx: int,
+    ny: int,
+    horizon: float,
+    thickness: float,
+    layers: dict,
+    partial_volume: bool = True,
+    cutouts=(),
+) -> Lattice:
     """Build the grid of a ``lx x ly`` plate (m) with ``nx x ny`` real nodes,
     less the ``cutouts`` (shapes of :mod:`icepd.core.geometry`)."""
     dx = lx / nx
     full = {e: int(layers.get(e, 0)) for e in ("left", "right", "bottom", "top")}
-    return Lattice(nx=nx, ny=ny, dx=dx, thickness=thickness, stencil=Stencil(dx, horizon, partial_volume), layers=full,
-                   cutouts=tuple(cutouts))
+    return Lattice(
+        nx=nx,
+        ny=ny,
+        dx=dx,
+        thickness=thickness,
+        stencil=Stencil(dx, horizon, partial_volume),
+        layers=full,
+        cutouts=tuple(cutouts),
+    )

@@ -14,8 +14,8 @@ from icepd.case import Case, CaseError
 
 PROCESS_BYTES = 220_000_000  # the interpreter, NumPy, SciPy, numba with its loaded kernels, h5py, meshio
 NODE_ARRAYS = 10  # (2, NY, NX) float64 node arrays of model and solver state (u, v, force, loads ...)
-BOND_ARRAYS = 2   # per-bond class codes: current and initial
-BOND_MASKS = 2    # per-bond one-byte masks: geometric bonds, pre-crack cuts
+BOND_ARRAYS = 2  # per-bond class codes: current and initial
+BOND_MASKS = 2  # per-bond one-byte masks: geometric bonds, pre-crack cuts
 VTU_NODE_BYTES = 240  # writing fields.vtu at the end of a run (meshio's points, quads and compressed copies)
 
 #: a run estimated above this gets no background process (its model built twice, or its figure

@@ -85,8 +85,12 @@ class Indenter:
             cx, cy, r = self.center[0] + sx, self.center[1] + sy, self.radius
             return (cx - r, cx + r, cy - r, cy + r)
         v = self.vertices
-        return (float(v[:, 0].min() + sx), float(v[:, 0].max() + sx), float(v[:, 1].min() + sy),
-                float(v[:, 1].max() + sy))
+        return (
+            float(v[:, 0].min() + sx),
+            float(v[:, 0].max() + sx),
+            float(v[:, 1].min() + sy),
+            float(v[:, 1].max() + sy),
+        )
 
     @property
     def width(self) -> float:
@@ -102,8 +106,10 @@ class Indenter:
         s = self.displacement(t)
         if self.kind == CIRCLE:
             a = np.linspace(0.0, 2.0 * math.pi, n)
-            return np.column_stack([self.center[0] + self.radius * np.cos(a),
-                                    self.center[1] + self.radius * np.sin(a)]) + s
+            return (
+                np.column_stack([self.center[0] + self.radius * np.cos(a), self.center[1] + self.radius * np.sin(a)])
+                + s
+            )
         return np.vstack([self.vertices, self.vertices[:1]]) + s
 
     def signed_distance(self, x, y, t: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -170,8 +176,16 @@ def indenter_from_spec(spec: IndenterSpec, where: str, initial_velocity=None) ->
     velocity = np.asarray(spec.velocity, dtype=float)
     ramp = float(spec.ramp or 0.0)
     if spec.shape == "circle":
-        return Indenter(CIRCLE, np.asarray(spec.center, dtype=float), float(spec.radius), np.zeros((0, 2)),
-                        velocity, ramp, direction, where)
+        return Indenter(
+            CIRCLE,
+            np.asarray(spec.center, dtype=float),
+            float(spec.radius),
+            np.zeros((0, 2)),
+            velocity,
+            ramp,
+            direction,
+            where,
+        )
     if spec.shape == "flat":
         v = flat_vertices(spec.center, spec.width, spec.depth or spec.width, direction)
     else:

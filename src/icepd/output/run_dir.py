@@ -13,8 +13,9 @@ from __future__ import annotations
 import json
 import os
 import shutil
+from collections.abc import Callable
 from pathlib import Path
-from typing import TYPE_CHECKING, Callable
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -39,8 +40,12 @@ def write_vtu(path: Path, result: Result) -> None:
     """Point data on the node grid as quads, for ParaView."""
     points = np.column_stack([result.x, np.zeros(len(result.x))])
     pad = lambda a: np.column_stack([a, np.zeros(len(a))])  # noqa: E731
-    point_data = {"u": pad(result.u), "v": pad(result.v), "damage": result.damage,
-                  "region": result.region.astype(np.int32)}
+    point_data = {
+        "u": pad(result.u),
+        "v": pad(result.v),
+        "damage": result.damage,
+        "region": result.region.astype(np.int32),
+    }
     if result.grain is not None:
         point_data["grain"] = result.grain.astype(np.int32)
     import meshio
@@ -76,7 +81,9 @@ def write_h5(path: Path, result: Result) -> None:
             for snap in result.snapshots:
                 g = snaps.create_group(f"step_{snap['step']:08d}")
                 g.attrs["time"] = snap["time"]
-                g.create_dataset("u", data=np.stack([snap["u"][0][mask], snap["u"][1][mask]], axis=1), compression="gzip")
+                g.create_dataset(
+                    "u", data=np.stack([snap["u"][0][mask], snap["u"][1][mask]], axis=1), compression="gzip"
+                )
                 g.create_dataset("damage", data=snap["damage"][mask], compression="gzip")
         f.attrs["summary"] = json.dumps(result.summary)
 
@@ -172,8 +179,10 @@ def load_snapshots(run_dir: Path) -> list[dict]:
     with h5py.File(Path(run_dir) / "result.h5", "r") as f:
         if "snapshots" not in f:
             return []
-        return [{"time": float(g.attrs["time"]), "u": g["u"][()], "damage": g["damage"][()]}
-                for _, g in sorted(f["snapshots"].items())]
+        return [
+            {"time": float(g.attrs["time"]), "u": g["u"][()], "damage": g["damage"][()]}
+            for _, g in sorted(f["snapshots"].items())
+        ]
 
 
 def read_snapshots(h5file) -> list[dict]:

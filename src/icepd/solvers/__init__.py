@@ -16,6 +16,13 @@ from icepd.core.lazy import lazy_face
 
 __all__ = ["ForceField", "solve_dynamic", "solve_static", "DynamicResult", "StaticResult"]
 
-__getattr__, __dir__ = lazy_face(__name__, {"ForceField": "icepd.solvers.forces", "solve_dynamic": "icepd.solvers.explicit",
-                                            "DynamicResult": "icepd.solvers.explicit", "solve_static": "icepd.solvers.adr",
-                                            "StaticResult": "icepd.solvers.adr"})
+__getattr__, __dir__ = lazy_face(
+    __name__,
+    {
+        "ForceField": "icepd.solvers.forces",
+        "solve_dynamic": "icepd.solvers.explicit",
+        "DynamicResult": "icepd.solvers.explicit",
+        "solve_static": "icepd.solvers.adr",
+        "StaticResult": "icepd.solvers.adr",
+    },
+)

@@ -24,11 +24,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from icepd.model import Model
 from icepd.kernels import numba_threads
-from icepd.kernels.dispatch import ThreadTuner
 from icepd.kernels.adr_fused import adr_iteration
+from icepd.kernels.dispatch import ThreadTuner
 from icepd.kernels.integrate import adr_measure, adr_update
+from icepd.model import Model
 from icepd.solvers.forces import ForceField
 from icepd.solvers.progress import progress_bar
 
@@ -75,8 +75,16 @@ def fictitious_density(model: Model) -> np.ndarray:
     return np.where(lam > 0, lam, 1.0)
 
 
-def solve_static(model: Model, *, linear: bool = True, tolerance: float = 1e-6, max_iterations: int = 200000,
-                 check_every: int = 20, quiet: bool = False, precision: str = "float64") -> StaticResult:
+def solve_static(
+    model: Model,
+    *,
+    linear: bool = True,
+    tolerance: float = 1e-6,
+    max_iterations: int = 200000,
+    check_every: int = 20,
+    quiet: bool = False,
+    precision: str = "float64",
+) -> StaticResult:
     """Relax to static equilibrium under the model's body forces (no bond breaking).
 
     Each iteration is one force evaluation and two node passes
@@ -103,8 +111,10 @@ def solve_static(model: Model, *, linear: bool = True, tolerance: float = 1e-6, 
     displaced = loads.displaced & ~free if getattr(loads, "displaced", None) is not None else None
     moved = displaced is not None and bool(np.any(loads.displacement[displaced] != 0.0))
     if b_norm == 0.0 and not moved:
-        raise ValueError("static solve needs a load: add a traction or force condition, or a prescribed "
-                         "displacement ([[bc]] type = 'traction', 'force' or 'displacement')")
+        raise ValueError(
+            "static solve needs a load: add a traction or force condition, or a prescribed "
+            "displacement ([[bc]] type = 'traction', 'force' or 'displacement')"
+        )
     lam = fictitious_density(model)
     inv_lam = np.ascontiguousarray(np.where(free, 1.0 / lam, 0.0))  # 0: held component (no ADR update)
     row_has_body = np.ascontiguousarray(np.any(body != 0.0, axis=(0, 2)), dtype=np.uint8)
@@ -121,9 +131,23 @@ def solve_static(model: Model, *, linear: bool = True, tolerance: float = 1e-6, 
     def sweep(update: bool, damping: float):
         """The previous iteration's update (if ``update``), the forces, the measure: ``(num, den, res2)``."""
         if fused:  # one sweep over the grid
-            return adr_iteration(*field_.pair_arguments(u, energy=False), u, v, field_.force, body, row_has_body,
-                                 inv_lam, f_old, update, damping, field_.u_single, field_.single, row_num, row_den,
-                                 row_res)
+            return adr_iteration(
+                *field_.pair_arguments(u, energy=False),
+                u,
+                v,
+                field_.force,
+                body,
+                row_has_body,
+                inv_lam,
+                f_old,
+                update,
+                damping,
+                field_.u_single,
+                field_.single,
+                row_num,
+                row_den,
+                row_res,
+            )
         if update:
             adr_update(u, v, f_old, inv_lam, damping, field_.u_single, field_.single)
         field_.evaluate(u, energy=False, u_is_current=field_.single)
@@ -165,6 +189,13 @@ def solve_static(model: Model, *, linear: bool = True, tolerance: float = 1e-6, 
         bar.close()
     wall = time.perf_counter() - t0
     rate = field_.bond_updates * it / wall if wall > 0 else float("nan")
-    return StaticResult(u=u, converged=converged, iterations=it, residual=residual,
-                        history={k: np.asarray(vv) for k, vv in history.items()},
-                        wall_seconds=wall, bond_updates_per_second=rate, thread_steps=dict(tuner.counts))
+    return StaticResult(
+        u=u,
+        converged=converged,
+        iterations=it,
+        residual=residual,
+        history={k: np.asarray(vv) for k, vv in history.items()},
+        wall_seconds=wall,
+        bond_updates_per_second=rate,
+        thread_steps=dict(tuner.counts),
+    )

@@ -114,8 +114,16 @@ class Checkpoint:
         return int(self.meta["step"])
 
 
-def save(path: str | Path, arrays: dict, scalars: dict, history: dict, meta: dict, *,
-         parts: dict | None = None, snapshots: list | None = None) -> Path:
+def save(
+    path: str | Path,
+    arrays: dict,
+    scalars: dict,
+    history: dict,
+    meta: dict,
+    *,
+    parts: dict | None = None,
+    snapshots: list | None = None,
+) -> Path:
     """Write a checkpoint to ``path`` atomically (temporary name, fsync, rename).
 
     ``meta`` must hold ``step`` (int); its other values are numbers or strings.
@@ -135,8 +143,13 @@ def save(path: str | Path, arrays: dict, scalars: dict, history: dict, meta: dic
 
             f.attrs["icepd_version"] = __version__
             f.attrs["meta"] = json.dumps(meta)
-            tree = {"arrays": dict(arrays), "scalars": dict(scalars), "history": dict(history),
-                    "parts": dict(parts or {}), "snapshots": list(snapshots or [])}
+            tree = {
+                "arrays": dict(arrays),
+                "scalars": dict(scalars),
+                "history": dict(history),
+                "parts": dict(parts or {}),
+                "snapshots": list(snapshots or []),
+            }
             for name, value in tree.items():
                 _write(f, name, value)
         _fsync(tmp)
@@ -319,8 +332,16 @@ class Checkpointer:
         run_dir: the run directory, for the resume command in messages
     """
 
-    def __init__(self, path: str | Path, *, every: int = 0, seconds: float = 0.0, meta: dict | None = None,
-                 state: Checkpoint | None = None, run_dir: str | Path | None = None):
+    def __init__(
+        self,
+        path: str | Path,
+        *,
+        every: int = 0,
+        seconds: float = 0.0,
+        meta: dict | None = None,
+        state: Checkpoint | None = None,
+        run_dir: str | Path | None = None,
+    ):
         self.path = Path(path)
         self.every = int(every)
         self.seconds = float(seconds)
@@ -337,15 +358,27 @@ class Checkpointer:
 
     def due(self, step: int) -> bool:
         """True when a checkpoint should be written after ``step``."""
-        return (self.stop_signal is not None or (self.every > 0 and step % self.every == 0)
-                or (self.seconds > 0 and time.monotonic() - self._last >= self.seconds))
+        return (
+            self.stop_signal is not None
+            or (self.every > 0 and step % self.every == 0)
+            or (self.seconds > 0 and time.monotonic() - self._last >= self.seconds)
+        )
 
-    def write(self, step: int, steps: int, *, arrays: dict, scalars: dict, history: dict,
-              snapshots: list | None = None, parts: dict | None = None, meta: dict | None = None) -> None:
+    def write(
+        self,
+        step: int,
+        steps: int,
+        *,
+        arrays: dict,
+        scalars: dict,
+        history: dict,
+        snapshots: list | None = None,
+        parts: dict | None = None,
+        meta: dict | None = None,
+    ) -> None:
         """Save the state after ``step`` of ``steps``; raise :class:`Interrupted` if asked to stop."""
         full_meta = {**self.meta, **(meta or {}), "step": int(step), "steps": int(steps), "written_at": time.time()}
-        save(self.path, arrays, scalars, history, full_meta, parts=participant_states(parts or {}),
-             snapshots=snapshots)
+        save(self.path, arrays, scalars, history, full_meta, parts=participant_states(parts or {}), snapshots=snapshots)
         self.written += 1
         self._last = time.monotonic()
         if self.stop_signal is not None:
@@ -361,8 +394,10 @@ class Checkpointer:
             saved = state.arrays.get(name)
             if saved is None or saved.shape != target.shape or saved.dtype != target.dtype:
                 got = "missing" if saved is None else f"{saved.dtype}{list(saved.shape)}"
-                raise ValueError(f"checkpoint {self.path}: array {name!r} is {got}, "
-                                 f"this run needs {target.dtype}{list(target.shape)}")
+                raise ValueError(
+                    f"checkpoint {self.path}: array {name!r} is {got}, "
+                    f"this run needs {target.dtype}{list(target.shape)}"
+                )
             target[...] = saved
         restore_participants(parts or {}, state.parts)
         return state
@@ -389,6 +424,19 @@ class Checkpointer:
                 signal.signal(s, h)
 
 
-__all__ = ["Checkpoint", "Checkpointer", "Interrupted", "EXIT_INTERRUPTED", "checkpoint_path", "checkpoint_dir",
-           "has_checkpoint", "discard", "save", "load", "read_meta", "named_participants", "participant_states",
-           "restore_participants"]
+__all__ = [
+    "Checkpoint",
+    "Checkpointer",
+    "Interrupted",
+    "EXIT_INTERRUPTED",
+    "checkpoint_path",
+    "checkpoint_dir",
+    "has_checkpoint",
+    "discard",
+    "save",
+    "load",
+    "read_meta",
+    "named_participants",
+    "participant_states",
+    "restore_participants",
+]

@@ -30,23 +30,27 @@ class ContactForce:
         n = len(setup.indenters)
         self._rows = np.zeros((shape[0], ROW_FIELDS))
         self._circle = [np.array([ind.center[0], ind.center[1], ind.radius]) for ind in setup.indenters]
-        self._verts = [np.array(ind.vertices if ind.kind != CIRCLE else np.zeros((1, 2)), order="C")  # a copy:
-                       for ind in setup.indenters]                                               # moved each step
-        self._normals = [np.ascontiguousarray(ind.edge_normals() if ind.kind != CIRCLE else np.zeros((1, 2)))
-                         for ind in setup.indenters]
+        self._verts = [
+            np.array(ind.vertices if ind.kind != CIRCLE else np.zeros((1, 2)), order="C")  # a copy:
+            for ind in setup.indenters
+        ]  # moved each step
+        self._normals = [
+            np.ascontiguousarray(ind.edge_normals() if ind.kind != CIRCLE else np.zeros((1, 2)))
+            for ind in setup.indenters
+        ]
         self._tangent = [(-float(ind.direction[1]), float(ind.direction[0])) for ind in setup.indenters]
         # state (checkpoint_state)
         self.t_prev = 0.0
         self.started = 0.0  # 1.0 after the first apply
         self.s_prev = np.zeros((n, 2))
-        self.f_prev = np.zeros((n, 2))        # contact force on the ice at the previous call (N)
-        self.impulse = np.zeros((n, 2))       # time integral of the force on the ice (N s)
-        self.work = np.zeros(n)               # work of each indenter on the ice (J)
-        self.friction = 0.0                   # energy lost to friction (J)
-        self.last = np.zeros((n, 8))          # last totals: fx, fy, count, energy, friction power, tmin, tmax, dmin
+        self.f_prev = np.zeros((n, 2))  # contact force on the ice at the previous call (N)
+        self.impulse = np.zeros((n, 2))  # time integral of the force on the ice (N s)
+        self.work = np.zeros(n)  # work of each indenter on the ice (J)
+        self.friction = 0.0  # energy lost to friction (J)
+        self.last = np.zeros((n, 8))  # last totals: fx, fy, count, energy, friction power, tmin, tmax, dmin
         self.min_distance = np.full(n, np.inf)  # smallest signed node distance seen (m)
-        self.calls = 0                          # apply calls (the ice-ice candidates refresh by it)
-        self.self_energy = 0.0                  # ice-ice contact energy at the last call (J)
+        self.calls = 0  # apply calls (the ice-ice candidates refresh by it)
+        self.self_energy = 0.0  # ice-ice contact energy at the last call (J)
         self.cand_iy = np.zeros(0, dtype=np.int64)  # ice-ice contact: nodes with a broken bond
         self.cand_ix = np.zeros(0, dtype=np.int64)
         if setup.self_contact:
@@ -73,9 +77,32 @@ class ContactForce:
             xmin, xmax, ymin, ymax = ind.bounds(t)
             box = np.array([xmin - dc, xmax + dc, ymin - dc, ymax + dc])
             tx, ty = self._tangent[i]
-            out = contact_forces(u[0], u[1], v[0], v[1], s.active, s.x_first, s.y_first, s.dx, ind.kind,
-                                 self._circle[i], self._verts[i], self._normals[i], box, dc, s.stiffness, s.mu,
-                                 float(vb[0]), float(vb[1]), stick, tx, ty, force[0], force[1], self._rows)
+            out = contact_forces(
+                u[0],
+                u[1],
+                v[0],
+                v[1],
+                s.active,
+                s.x_first,
+                s.y_first,
+                s.dx,
+                ind.kind,
+                self._circle[i],
+                self._verts[i],
+                self._normals[i],
+                box,
+                dc,
+                s.stiffness,
+                s.mu,
+                float(vb[0]),
+                float(vb[1]),
+                stick,
+                tx,
+                ty,
+                force[0],
+                force[1],
+                self._rows,
+            )
             f = np.array([out[0] * vol, out[1] * vol])
             if not self.started:
                 self.f_prev[i] = f
@@ -91,8 +118,21 @@ class ContactForce:
             if self.calls % SELF_REFRESH == 0:
                 self._refresh_candidates()
             self.self_energy = vol * self_contact_forces(
-                u[0], u[1], self.cand_iy, self.cand_ix, s.x_first, s.y_first, s.dx, s.self_distance,
-                s.stiffness / SELF_PAIRS, s.bonds.code, self._lut, self._reach, force[0], force[1])
+                u[0],
+                u[1],
+                self.cand_iy,
+                self.cand_ix,
+                s.x_first,
+                s.y_first,
+                s.dx,
+                s.self_distance,
+                s.stiffness / SELF_PAIRS,
+                s.bonds.code,
+                self._lut,
+                self._reach,
+                force[0],
+                force[1],
+            )
         self.calls += 1
         self.t_prev = t
         self.started = 1.0
@@ -109,8 +149,10 @@ class ContactForce:
     def __call__(self, model, state) -> dict:
         """History entries (see README 'Ice against structures')."""
         s = self.setup
-        row = {"contact_energy": float(self.last[:, 3].sum()) * s.volume + self.self_energy,
-               "friction_dissipated": self.friction}
+        row = {
+            "contact_energy": float(self.last[:, 3].sum()) * s.volume + self.self_energy,
+            "friction_dissipated": self.friction,
+        }
         if s.self_contact:
             row["self_contact_energy"] = self.self_energy
             row["self_contact_candidates"] = int(len(self.cand_iy))
@@ -129,11 +171,21 @@ class ContactForce:
         return row
 
     def checkpoint_state(self) -> dict:
-        return {"t_prev": self.t_prev, "started": self.started, "s_prev": self.s_prev.copy(),
-                "f_prev": self.f_prev.copy(), "impulse": self.impulse.copy(), "work": self.work.copy(),
-                "friction": self.friction, "last": self.last.copy(), "min_distance": self.min_distance.copy(),
-                "calls": self.calls, "self_energy": self.self_energy, "cand_iy": self.cand_iy.copy(),
-                "cand_ix": self.cand_ix.copy()}
+        return {
+            "t_prev": self.t_prev,
+            "started": self.started,
+            "s_prev": self.s_prev.copy(),
+            "f_prev": self.f_prev.copy(),
+            "impulse": self.impulse.copy(),
+            "work": self.work.copy(),
+            "friction": self.friction,
+            "last": self.last.copy(),
+            "min_distance": self.min_distance.copy(),
+            "calls": self.calls,
+            "self_energy": self.self_energy,
+            "cand_iy": self.cand_iy.copy(),
+            "cand_ix": self.cand_ix.copy(),
+        }
 
     def restore_state(self, d: dict) -> None:
         self.t_prev, self.started, self.friction = float(d["t_prev"]), float(d["started"]), float(d["friction"])

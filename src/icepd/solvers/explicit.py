@@ -10,19 +10,19 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Callable, Sequence
 
 import numpy as np
 
 from icepd.case import CaseError
+from icepd.kernels import numba_threads
+from icepd.kernels.bond_state import damage
+from icepd.kernels.dispatch import ThreadTuner
+from icepd.kernels.integrate import kick_drift, masked_square_sum, sparse_dot
+from icepd.model import Model
 from icepd.solvers.checkpoint import named_participants
 from icepd.solvers.contact import ContactForce
-from icepd.model import Model
-from icepd.kernels import numba_threads
-from icepd.kernels.dispatch import ThreadTuner
-from icepd.kernels.bond_state import damage
-from icepd.kernels.integrate import kick_drift, masked_square_sum, sparse_dot
 from icepd.solvers.forces import ForceField
 from icepd.solvers.progress import progress_bar
 
@@ -79,10 +79,21 @@ def check_time_step(model: Model, dt: float) -> float:
     return bound
 
 
-def solve_dynamic(model: Model, *, dt: float, steps: int, linear: bool = False, breaking: bool = True,
-                  history_every: int = 10, snapshot_every: int = 0, observers: Sequence[Observer] = (),
-                  quiet: bool = False, precision: str = "float64", checkpoint=None,
-                  force_field: type[ForceField] = ForceField) -> DynamicResult:
+def solve_dynamic(
+    model: Model,
+    *,
+    dt: float,
+    steps: int,
+    linear: bool = False,
+    breaking: bool = True,
+    history_every: int = 10,
+    snapshot_every: int = 0,
+    observers: Sequence[Observer] = (),
+    quiet: bool = False,
+    precision: str = "float64",
+    checkpoint=None,
+    force_field: type[ForceField] = ForceField,
+) -> DynamicResult:
     """Integrate ``steps`` steps of size ``dt`` (s) from rest (u = 0).
 
     Driven components move at their prescribed velocity from t = 0, or
@@ -172,15 +183,23 @@ def solve_dynamic(model: Model, *, dt: float, steps: int, linear: bool = False, 
     if resume is not None:  # continue after the checkpoint's step: its u, v, codes and accumulators
         checkpoint.restore({**state_arrays, **({"force_driven": force_driven} if ramped else {})}, participants)
         first = resume.step + 1
-        work, dissipated, broken_total, power = (resume.scalars[k] for k in ("work", "dissipated", "broken_total",
-                                                                             "power"))
+        work, dissipated, broken_total, power = (
+            resume.scalars[k] for k in ("work", "dissipated", "broken_total", "power")
+        )
         history, snapshots = resume.history, resume.snapshots
 
     def record(step: int, elastic: float):
         kinetic = 0.5 * rho * volume * masked_square_sum(v, free_u8, row_scratch)
         state = DynamicState(step, step * dt, u, v, field_.force, elastic, kinetic, work, dissipated, broken_total)
-        row = {"step": step, "time": state.time, "kinetic_energy": kinetic, "elastic_energy": elastic,
-               "external_work": work, "dissipated_energy": dissipated, "broken_bonds": broken_total}
+        row = {
+            "step": step,
+            "time": state.time,
+            "kinetic_energy": kinetic,
+            "elastic_energy": elastic,
+            "external_work": work,
+            "dissipated_energy": dissipated,
+            "broken_bonds": broken_total,
+        }
         for obs in observers:
             row.update(obs(model, state))
         for key, value in row.items():
@@ -222,8 +241,15 @@ def solve_dynamic(model: Model, *, dt: float, steps: int, linear: bool = False, 
                     record(step, elastic)
                     bar.update(step - bar.n)
                 if snap:
-                    snapshots.append({"step": step, "time": step * dt, "u": u.copy(), "v": v.copy(),
-                                      "damage": damage(model.lattice, model.bonds)})
+                    snapshots.append(
+                        {
+                            "step": step,
+                            "time": step * dt,
+                            "u": u.copy(),
+                            "v": v.copy(),
+                            "damage": damage(model.lattice, model.bonds),
+                        }
+                    )
                 if step < steps:
                     drive((step + 0.5) * dt)
                     kick_drift(u, v, field_.force, body, free_u8, has_body, inv_rho, hdt, dt, 1, True, u_single, single)
@@ -236,13 +262,28 @@ def solve_dynamic(model: Model, *, dt: float, steps: int, linear: bool = False, 
                 ramp_state = {"force_driven": force_driven} if ramped else {}
                 if checkpoint.stop_signal is not None:
                     bar.close()  # the write raises Interrupted: clear the bar for the message
-                checkpoint.write(step, steps, arrays={**state_arrays, **ramp_state},
-                                 scalars={"work": work, "dissipated": dissipated, "broken_total": broken_total,
-                                          "power": power}, history=history, snapshots=snapshots, parts=participants,
-                                 meta={"solver": "dynamic", "dt": dt})
+                checkpoint.write(
+                    step,
+                    steps,
+                    arrays={**state_arrays, **ramp_state},
+                    scalars={"work": work, "dissipated": dissipated, "broken_total": broken_total, "power": power},
+                    history=history,
+                    snapshots=snapshots,
+                    parts=participants,
+                    meta={"solver": "dynamic", "dt": dt},
+                )
         bar.close()
     wall = time.perf_counter() - t0
     hist = {k: np.asarray(vals) for k, vals in history.items()}
     rate = field_.bond_updates * (steps - first + 1) / wall if wall > 0 else float("nan")
-    return DynamicResult(u=u, v=v, history=hist, steps=steps, dt=dt, wall_seconds=wall,
-                         bond_updates_per_second=rate, snapshots=snapshots, thread_steps=dict(tuner.counts))
+    return DynamicResult(
+        u=u,
+        v=v,
+        history=hist,
+        steps=steps,
+        dt=dt,
+        wall_seconds=wall,
+        bond_updates_per_second=rate,
+        snapshots=snapshots,
+        thread_steps=dict(tuner.counts),
+    )

@@ -8,10 +8,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from icepd.kernels import numba_threads, threads_for
-from icepd.kernels.buffers import work_array
 from icepd.kernels.bond_force import BLOCK, gather_forces, half_stencil, pair_forces
-from icepd.model.lattice import neighbour_view
+from icepd.kernels.buffers import work_array
 from icepd.model import Model
+from icepd.model.lattice import neighbour_view
 
 PRECISIONS = ("float64", "float32")
 #: a (2, 1, 1) float32 placeholder for the node kernels' ``u_single`` in float64 runs
@@ -25,8 +25,8 @@ class ForceResult:
 
     force: np.ndarray
     elastic_energy: float  # J, intact bonds after this call (nan when not asked for)
-    broken_energy: float   # J, stored in the bonds broken in this call
-    broken: int            # bonds (pairs) broken in this call
+    broken_energy: float  # J, stored in the bonds broken in this call
+    broken: int  # bonds (pairs) broken in this call
 
 
 def codes_symmetric(code: np.ndarray, stencil) -> bool:
@@ -60,8 +60,9 @@ class ForceField:
     float32.  Displacements, velocities and energies stay float64.
     """
 
-    def __init__(self, model: Model, linear: bool, breaking: bool, precision: str = "float64",
-                 threads: int | None = None):
+    def __init__(
+        self, model: Model, linear: bool, breaking: bool, precision: str = "float64", threads: int | None = None
+    ):
         if precision not in PRECISIONS:
             raise ValueError(f"precision must be one of {PRECISIONS}, got {precision!r}")
         lat = model.lattice
@@ -88,8 +89,10 @@ class ForceField:
         self.kernel = "pair" if pairwise else "gather"
         single = precision == "float32"
         if single and not pairwise:
-            raise ValueError("precision 'float32' needs the pair kernel: both copies of every bond must have the same "
-                             "code and |dj| <= BLOCK")
+            raise ValueError(
+                "precision 'float32' needs the pair kernel: both copies of every bond must have the same "
+                "code and |dj| <= BLOCK"
+            )
         fdt = np.float32 if single else np.float64
         self.force = work_array((2, ny, nx), fdt)
         self._escr = work_array((ny, nx), fdt)
@@ -99,8 +102,9 @@ class ForceField:
         self.u_single = work_array((2, ny, nx), np.float32) if single else NO_SINGLE
         if single:
             f32 = lambda a: np.ascontiguousarray(a, dtype=np.float32)  # noqa: E731
-            self._tables32 = tuple(f32(a) for a in (self.c_table, self.s0_table, self.xi_x, self.xi_y, self.xi_len,
-                                                     self.weight_volume))
+            self._tables32 = tuple(
+                f32(a) for a in (self.c_table, self.s0_table, self.xi_x, self.xi_y, self.xi_len, self.weight_volume)
+            )
         self._row_energy = np.zeros(ny)
         self._row_broken_energy = np.zeros(ny)
         self._row_broken = np.zeros(ny, dtype=np.int64)
@@ -109,8 +113,16 @@ class ForceField:
 
     def nbytes(self) -> int:
         """Bytes of the field's own work arrays."""
-        arrays = (self.force, self._escr, self._tx, self._ty, self._flag, self._row_energy, self._row_broken_energy,
-                  self._row_broken) + ((self.u_single,) if self.precision == "float32" else ())
+        arrays = (
+            self.force,
+            self._escr,
+            self._tx,
+            self._ty,
+            self._flag,
+            self._row_energy,
+            self._row_broken_energy,
+            self._row_broken,
+        ) + ((self.u_single,) if self.precision == "float32" else ())
         return sum(a.nbytes for a in arrays if a is not None)
 
     @property
@@ -144,18 +156,58 @@ class ForceField:
             u = self.u_single
         else:
             c, s0, xx, xy, xl, wv = self.c_table, self.s0_table, self.xi_x, self.xi_y, self.xi_len, self.weight_volume
-        return (u[0], u[1], self.code, c, s0 if self.breaking else None, self.di, self.dj, xx, xy, xl, wv, self.half,
-                self.opposite, self.linear, bool(energy), self.force[0], self.force[1], self._escr, self._tx, self._ty,
-                self._flag, self._row_energy, self._row_broken_energy, self._row_broken)
+        return (
+            u[0],
+            u[1],
+            self.code,
+            c,
+            s0 if self.breaking else None,
+            self.di,
+            self.dj,
+            xx,
+            xy,
+            xl,
+            wv,
+            self.half,
+            self.opposite,
+            self.linear,
+            bool(energy),
+            self.force[0],
+            self.force[1],
+            self._escr,
+            self._tx,
+            self._ty,
+            self._flag,
+            self._row_energy,
+            self._row_broken_energy,
+            self._row_broken,
+        )
 
     def _kernel(self, u: np.ndarray, energy: bool) -> None:
         if self.kernel == "pair":
             pair_forces(*self.pair_arguments(u, energy))
         else:
             gather_forces(
-                u[0], u[1], self.code, self.c_table, self.s0_table, self.di, self.dj, self.xi_x, self.xi_y,
-                self.xi_len, self.weight_volume, self.linear, bool(energy), self.force[0], self.force[1], self._escr,
-                self._row_energy, self._row_broken_energy, self._row_broken)
+                u[0],
+                u[1],
+                self.code,
+                self.c_table,
+                self.s0_table,
+                self.di,
+                self.dj,
+                self.xi_x,
+                self.xi_y,
+                self.xi_len,
+                self.weight_volume,
+                self.linear,
+                bool(energy),
+                self.force[0],
+                self.force[1],
+                self._escr,
+                self._row_energy,
+                self._row_broken_energy,
+                self._row_broken,
+            )
 
     def __call__(self, u: np.ndarray, energy: bool = True) -> ForceResult:
         """Force density for displacements ``u`` (2, NY, NX) (m)."""

@@ -9,5 +9,13 @@ from tqdm.auto import tqdm
 
 def progress_bar(total: int, desc: str, quiet: bool):
     """A tqdm bar on stderr with ETA; disabled with ``quiet``."""
-    return tqdm(total=total, desc=desc, unit="step", disable=quiet, file=sys.stderr,
-                mininterval=0.5, dynamic_ncols=True, leave=False)
+    return tqdm(
+        total=total,
+        desc=desc,
+        unit="step",
+        disable=quiet,
+        file=sys.stderr,
+        mininterval=0.5,
+        dynamic_ncols=True,
+        leave=False,
+    )

@@ -48,8 +48,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from icepd.model.bonds import KIND_GRAIN_BOUNDARY, damage
 from icepd.model import Model
+from icepd.model.bonds import KIND_GRAIN_BOUNDARY, damage
 from icepd.solvers.progress import progress_bar
 from icepd.solvers.stiffness import LocalRelaxation, StiffnessSolver, bond_list
 
@@ -111,8 +111,9 @@ def control_condition(model: Model, conds: list[Condition]) -> tuple[Condition, 
             values = disp[a][c.mask]
             if values.size and np.any(values != 0.0):
                 return c, a, float(values[np.argmax(np.abs(values))])
-    raise ValueError("quasi-static runs are displacement-controlled: add a [[bc]] type = 'displacement' with a "
-                     "non-zero value")
+    raise ValueError(
+        "quasi-static runs are displacement-controlled: add a [[bc]] type = 'displacement' with a non-zero value"
+    )
 
 
 def prescribed_components(model: Model) -> tuple[np.ndarray, np.ndarray]:
@@ -129,9 +130,18 @@ def prescribed_components(model: Model) -> tuple[np.ndarray, np.ndarray]:
     return fixed, values
 
 
-def solve_quasistatic(model: Model, *, load_steps: int = 50, break_band: float = 1e-3, max_solves: int = 20000,
-                      stop_force_fraction: float = 0.01, breaking: bool = True, snapshot_every: int = 0,
-                      cascade: str = "global", quiet: bool = True) -> QuasiStaticResult:
+def solve_quasistatic(
+    model: Model,
+    *,
+    load_steps: int = 50,
+    break_band: float = 1e-3,
+    max_solves: int = 20000,
+    stop_force_fraction: float = 0.01,
+    breaking: bool = True,
+    snapshot_every: int = 0,
+    cascade: str = "global",
+    quiet: bool = True,
+) -> QuasiStaticResult:
     """Displacement-controlled quasi-static loading to the final prescribed values (see the module docstring).
 
     Modifies ``model.bonds.code`` (broken bonds get code 0).  History, one
@@ -174,8 +184,11 @@ def solve_quasistatic(model: Model, *, load_steps: int = 50, break_band: float =
     f_ext = np.where(fixed_dof, 0.0, f_ext)
     width = int(max(np.abs(lat.stencil.di).max(), np.abs(lat.stencil.dj).max()))
     solver = StiffnessSolver(bonds, ~fixed_dof, nx, width)
-    local = (None if cascade == "global"
-             else LocalRelaxation(bonds, ~fixed_dof, f_ext, lat.shape, radius=LOCAL_RADIUS * width, width=width))
+    local = (
+        None
+        if cascade == "global"
+        else LocalRelaxation(bonds, ~fixed_dof, f_ext, lat.shape, radius=LOCAL_RADIUS * width, width=width)
+    )
     dofs = solver.dofs
     breakable = np.isfinite(bonds.s0) & breaking
     alive = np.ones(bonds.count, dtype=bool)
@@ -201,10 +214,28 @@ def solve_quasistatic(model: Model, *, load_steps: int = 50, break_band: float =
         r = bonds.B.T @ (k_alive * e)
         return u, uf, e, r
 
-    hist: dict[str, list] = {k: [] for k in (
-        "step", "load_factor", "displacement", "force", "broken_grain_boundary", "broken_interior", "broken_in_step",
-        "elastic_energy", "dissipated_energy", "external_work", "step_peak_force", "solves", "cg_iterations",
-        "factorisations", "rounds", "snapback_rounds", "unstable")}
+    hist: dict[str, list] = {
+        k: []
+        for k in (
+            "step",
+            "load_factor",
+            "displacement",
+            "force",
+            "broken_grain_boundary",
+            "broken_interior",
+            "broken_in_step",
+            "elastic_energy",
+            "dissipated_energy",
+            "external_work",
+            "step_peak_force",
+            "solves",
+            "cg_iterations",
+            "factorisations",
+            "rounds",
+            "snapback_rounds",
+            "unstable",
+        )
+    }
     for key in cond_dofs:
         hist[key] = []
     path = {"path_displacement": [0.0], "path_force": [0.0], "path_step": [0]}
@@ -263,9 +294,15 @@ def solve_quasistatic(model: Model, *, load_steps: int = 50, break_band: float =
         path["path_step"].append(step)
         add_work(lam_now * u1, lam_now * r1)
         if abs(force) > abs(peak["force"]):
-            peak.update(force=force, displacement=lam_now * final, lam=lam_now, step=step,
-                        point=len(path["path_force"]) - 1, u=grid_u(lam_now * u1),
-                        damage=damage(lat, model.bonds))
+            peak.update(
+                force=force,
+                displacement=lam_now * final,
+                lam=lam_now,
+                step=step,
+                point=len(path["path_force"]) - 1,
+                u=grid_u(lam_now * u1),
+                damage=damage(lat, model.bonds),
+            )
 
     for m in range(1, load_steps + 1):
         target = m / load_steps
@@ -297,8 +334,10 @@ def solve_quasistatic(model: Model, *, load_steps: int = 50, break_band: float =
             F1 = float(r1[control_dofs].sum())
             path_point(m, lam)  # the equilibrium after the failures, at the same displacement
             if solver.solves - counters0[0] > max_solves:
-                stop_reason = (f"step {m}: more than solver.max_solves = {max_solves} solves in one load step "
-                               f"({broken_step} bonds broken in it); the run stops here")
+                stop_reason = (
+                    f"step {m}: more than solver.max_solves = {max_solves} solves in one load step "
+                    f"({broken_step} bonds broken in it); the run stops here"
+                )
                 break
         if stop_reason is None and lam < target:
             lam = target
@@ -325,14 +364,20 @@ def solve_quasistatic(model: Model, *, load_steps: int = 50, break_band: float =
         hist["snapback_rounds"].append(snapback)
         hist["unstable"].append(int(snapback > 0))
         if snapshot_every and m % snapshot_every == 0:
-            snapshots.append({"step": len(path["path_force"]) - 1, "time": lam * final, "u": grid_u(lam * u1),
-                              "damage": damage(lat, model.bonds), "label": f"step {m}"})
+            snapshots.append(
+                {
+                    "step": len(path["path_force"]) - 1,
+                    "time": lam * final,
+                    "u": grid_u(lam * u1),
+                    "damage": damage(lat, model.bonds),
+                    "label": f"step {m}",
+                }
+            )
         bar.update(1)
         bar.set_postfix(force=f"{force:.3g} N", broken=n_gb + n_int, refresh=False)
         if stop_reason is not None:
             break
-        if (abs(peak["force"]) > 0 and abs(force) < stop_force_fraction * abs(peak["force"])
-                and n_gb + n_int > 0):
+        if abs(peak["force"]) > 0 and abs(force) < stop_force_fraction * abs(peak["force"]) and n_gb + n_int > 0:
             complete_failure, failure_step = True, m
             break
     bar.close()
@@ -340,8 +385,15 @@ def solve_quasistatic(model: Model, *, load_steps: int = 50, break_band: float =
     u_end = grid_u(lam * u1)
     end_damage = damage(lat, model.bonds)
     if peak["u"] is not None:
-        snapshots.append({"step": peak["point"], "time": peak["displacement"], "u": peak["u"],
-                          "damage": peak["damage"], "label": "peak"})
+        snapshots.append(
+            {
+                "step": peak["point"],
+                "time": peak["displacement"],
+                "u": peak["u"],
+                "damage": peak["damage"],
+                "label": "peak",
+            }
+        )
     last_point = len(path["path_force"]) - 1
     if peak["u"] is None or peak["point"] != last_point:
         snapshots.append({"step": last_point, "time": lam * final, "u": u_end, "damage": end_damage, "label": "end"})
@@ -385,5 +437,6 @@ def solve_quasistatic(model: Model, *, load_steps: int = 50, break_band: float =
         "degrees_of_freedom": int(solver.n),
     }
     rate = directed * evaluations / wall if wall > 0 else math.nan
-    return QuasiStaticResult(u=u_end, history=history, summary=summary, snapshots=snapshots, wall_seconds=wall,
-                             bond_updates_per_second=rate)
+    return QuasiStaticResult(
+        u=u_end, history=history, summary=summary, snapshots=snapshots, wall_seconds=wall, bond_updates_per_second=rate
+    )

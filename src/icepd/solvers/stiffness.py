@@ -129,8 +129,21 @@ def bond_list(model) -> BondList:
     cols = np.stack([2 * j, 2 * j + 1, 2 * i, 2 * i + 1], axis=1).ravel()
     vals = np.stack([nvec_x, nvec_y, -nvec_x, -nvec_y], axis=1).ravel()
     B = sp.csr_matrix((vals, (rows, cols)), shape=(nb, 2 * ny * nx))
-    return BondList(i=i, j=j, k=k, iy=iy, ix=ix, kk=np.concatenate(parts["kk"]).astype(np.int64), jy=jy, jx=jx,
-                    length=length, stiffness=stiffness, s0=b.s0_table[code], kind=b.kind_table[code], B=B)
+    return BondList(
+        i=i,
+        j=j,
+        k=k,
+        iy=iy,
+        ix=ix,
+        kk=np.concatenate(parts["kk"]).astype(np.int64),
+        jy=jy,
+        jx=jx,
+        length=length,
+        stiffness=stiffness,
+        s0=b.s0_table[code],
+        kind=b.kind_table[code],
+        B=B,
+    )
 
 
 def nested_dissection(iy: np.ndarray, ix: np.ndarray, width: int, leaf: int = ND_LEAF) -> np.ndarray:
@@ -286,7 +299,6 @@ class StiffnessSolver:
         return x, CG_MAX_ITERATIONS, False
 
 
-
 class LocalRelaxation:
     """Re-equilibrate the neighbourhood of freshly broken bonds, the rest of the body held.
 
@@ -299,8 +311,9 @@ class LocalRelaxation:
     global solve then supplies.
     """
 
-    def __init__(self, bonds: BondList, free: np.ndarray, f_ext: np.ndarray, shape: tuple[int, int], radius: int,
-                 width: int):
+    def __init__(
+        self, bonds: BondList, free: np.ndarray, f_ext: np.ndarray, shape: tuple[int, int], radius: int, width: int
+    ):
         self.bonds, self.free, self.f_ext, self.width = bonds, free, f_ext, int(width)
         self.shape, self.radius = shape, int(radius)
         self.Bt = bonds.B.T.tocsr()
@@ -317,7 +330,7 @@ class LocalRelaxation:
         r = self.radius
         for node in np.unique(np.concatenate([i, j])):
             y, x = divmod(int(node), nx)
-            window[max(0, y - r):y + r + 1, max(0, x - r):x + r + 1] = True
+            window[max(0, y - r) : y + r + 1, max(0, x - r) : x + r + 1] = True
         nodes = np.flatnonzero(window.ravel())
         nodes = nodes[nested_dissection(nodes // nx, nodes % nx, self.width)]
         dofs = np.stack([2 * nodes, 2 * nodes + 1], axis=1).ravel()
@@ -331,7 +344,8 @@ class LocalRelaxation:
         Kw = (Bw.T @ sp.diags(k_alive[rows]) @ Bw).tocsc()
         eps = REGULARIZATION * max(float(Kw.diagonal().mean()), 1e-300)
         Kw = (Kw + sp.identity(len(dofs), format="csc") * eps).tocsc()
-        u[dofs] += splu(Kw, permc_spec="NATURAL", diag_pivot_thresh=0.0,
-                        options={"SymmetricMode": True}).solve(residual)
+        u[dofs] += splu(Kw, permc_spec="NATURAL", diag_pivot_thresh=0.0, options={"SymmetricMode": True}).solve(
+            residual
+        )
         self.solves += 1
         self.dofs += len(dofs)

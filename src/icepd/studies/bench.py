@@ -49,8 +49,10 @@ class BenchError(RuntimeError):
 def case_path() -> Path:
     """``cases/fracture.toml`` of the source tree this package runs from."""
     if not CASE_PATH.is_file():
-        raise BenchError(f"benchmark case not found: {CASE_PATH} (icepd bench needs the source tree's "
-                         "cases/fracture.toml; run it from a source checkout, e.g. pip install -e .)")
+        raise BenchError(
+            f"benchmark case not found: {CASE_PATH} (icepd bench needs the source tree's "
+            "cases/fracture.toml; run it from a source checkout, e.g. pip install -e .)"
+        )
     return CASE_PATH
 
 
@@ -135,8 +137,9 @@ def time_adr(model, linear: bool, iterations: int, repeats: int) -> float:
     loaded = with_traction(model)
     best = float("inf")
     for _ in range(repeats):
-        res = solve_static(loaded, linear=linear, tolerance=0.0, max_iterations=iterations,
-                           check_every=iterations, quiet=True)
+        res = solve_static(
+            loaded, linear=linear, tolerance=0.0, max_iterations=iterations, check_every=iterations, quiet=True
+        )
         best = min(best, res.wall_seconds / res.iterations)
     return best
 
@@ -158,8 +161,9 @@ def numpy_force_check(model, u: np.ndarray, linear: bool) -> float:
     ny, nx = model.lattice.shape
     ref = np.zeros((2, ny, nx))
     rows = np.zeros(ny), np.zeros(ny), np.zeros(ny, dtype=np.int64)
-    bond_forces_numpy(u[0], u[1], model.bonds.code.copy(), *numpy_field_arrays(model, linear, False), linear,
-                      ref[0], ref[1], *rows)
+    bond_forces_numpy(
+        u[0], u[1], model.bonds.code.copy(), *numpy_field_arrays(model, linear, False), linear, ref[0], ref[1], *rows
+    )
     scale = float(np.abs(ref).max())
     return float(np.abs(f - ref).max() / scale) if scale > 0 else float(np.abs(f).max())
 
@@ -202,8 +206,18 @@ def model_bytes(model, field_bytes: int) -> dict:
     return {"bond_array_bytes": int(bond), "node_array_bytes": int(solver_nodes + field_bytes)}
 
 
-def measure(n: int, *, steps: int, repeats: int, adr_iterations: int, numpy_steps: int, numpy_repeats: int,
-            threads: int | None = None, numpy: bool = True, adr: bool = True) -> dict:
+def measure(
+    n: int,
+    *,
+    steps: int,
+    repeats: int,
+    adr_iterations: int,
+    numpy_steps: int,
+    numpy_repeats: int,
+    threads: int | None = None,
+    numpy: bool = True,
+    adr: bool = True,
+) -> dict:
     """One record of the benchmark for grid size ``n`` (see the module docstring)."""
     import numba
 
@@ -213,8 +227,14 @@ def measure(n: int, *, steps: int, repeats: int, adr_iterations: int, numpy_step
     dt = case.solver.dt
     linear = case.solver.kinematics == "linear"
     directed = model.bonds.directed_count
-    rec: dict = {"n": n, "grid": list(model.lattice.shape), "bonds": directed, "bond_pairs": model.bonds.count,
-                 "kinematics": case.solver.kinematics, "build_seconds": build_s}
+    rec: dict = {
+        "n": n,
+        "grid": list(model.lattice.shape),
+        "bonds": directed,
+        "bond_pairs": model.bonds.count,
+        "kinematics": case.solver.kinematics,
+        "build_seconds": build_s,
+    }
     with forced_threads(threads):
         field = ForceField(model, linear=linear, breaking=True)
         rec["threads"] = field.threads
@@ -234,26 +254,41 @@ def measure(n: int, *, steps: int, repeats: int, adr_iterations: int, numpy_step
                 adr_s = min(adr_s, time_adr(model, linear, adr_iterations, 1))
                 if not linear:
                     adr_lin_s = min(adr_lin_s, time_adr(model, True, adr_iterations, 1))
-        rec.update(steps=steps, repeats=repeats, ms_per_step=step_s * 1e3, step_bond_updates_per_s=directed / step_s,
-                   broken_bonds=int(res.history["broken_bonds"][-1]))
+        rec.update(
+            steps=steps,
+            repeats=repeats,
+            ms_per_step=step_s * 1e3,
+            step_bond_updates_per_s=directed / step_s,
+            broken_bonds=int(res.history["broken_bonds"][-1]),
+        )
         u_state = res.u
         if adr:
-            rec.update(adr_iterations=adr_iterations, ms_per_adr_iteration=adr_s * 1e3,
-                       adr_bond_updates_per_s=directed / adr_s, adr_to_step=step_s / adr_s)
+            rec.update(
+                adr_iterations=adr_iterations,
+                ms_per_adr_iteration=adr_s * 1e3,
+                adr_bond_updates_per_s=directed / adr_s,
+                adr_to_step=step_s / adr_s,
+            )
             if not linear:
                 rec["adr_linear_bond_updates_per_s"] = directed / adr_lin_s
     if numpy:
         rec["numpy_max_rel_diff"] = numpy_force_check(model, u_state, linear)
         rec["numpy_matches"] = bool(rec["numpy_max_rel_diff"] < 1e-12)
         np_s = time_numpy_step(model, dt, linear, numpy_steps, numpy_repeats)
-        rec.update(numpy_ms_per_step=np_s * 1e3, numpy_bond_updates_per_s=directed / np_s,
-                   speedup_vs_numpy=np_s / step_s)
+        rec.update(
+            numpy_ms_per_step=np_s * 1e3, numpy_bond_updates_per_s=directed / np_s, speedup_vs_numpy=np_s / step_s
+        )
     sizes = model_bytes(model, field.nbytes())
     rec.update(sizes)
     rec["bytes_per_bond"] = (sizes["bond_array_bytes"] + sizes["node_array_bytes"]) / directed
     rec["bond_state_bytes_per_bond"] = model.bonds.code.nbytes / directed
-    rec.update(peak_rss_bytes=peak_rss_bytes(), numba_threads=numba.get_num_threads(), cpu=cpu_name(), cores=cores(),
-               threading_layer=_threading_layer())
+    rec.update(
+        peak_rss_bytes=peak_rss_bytes(),
+        numba_threads=numba.get_num_threads(),
+        cpu=cpu_name(),
+        cores=cores(),
+        threading_layer=_threading_layer(),
+    )
     return rec
 
 
@@ -307,22 +342,35 @@ def scaling(sizes, thread_counts=(1, 2), steps: int = 100, rounds: int = 3, prog
                     best[t] = min(best[t], time_dynamic(model, dt, steps, 1)[0])
         directed = model.bonds.directed_count
         for t in counts:
-            rec = {"n": n, "bonds": directed, "threads": t, "steps": steps, "ms_per_step": best[t] * 1e3,
-                   "step_bond_updates_per_s": directed / best[t],
-                   "ns_per_bond_update": best[t] / directed * 1e9}
+            rec = {
+                "n": n,
+                "bonds": directed,
+                "threads": t,
+                "steps": steps,
+                "ms_per_step": best[t] * 1e3,
+                "step_bond_updates_per_s": directed / best[t],
+                "ns_per_bond_update": best[t] / directed * 1e9,
+            }
             if t != counts[0]:
-                rec["speedup_vs_%d_thread" % counts[0]] = best[counts[0]] / best[t]
+                rec[f"speedup_vs_{counts[0]}_thread"] = best[counts[0]] / best[t]
             out.append(rec)
             if progress:
                 progress(rec)
     return out
 
 
-COLUMNS = [("N", "n", "{:d}"), ("bonds", "bonds", "{:,d}"), ("Mbond/s step", "step_bond_updates_per_s", "M"),
-           ("Mbond/s ADR", "adr_bond_updates_per_s", "M"), ("NumPy Mbond/s", "numpy_bond_updates_per_s", "M"),
-           ("ratio", "speedup_vs_numpy", "{:.0f}x"), ("ms/step", "ms_per_step", "{:.2f}"),
-           ("bytes/bond", "bytes_per_bond", "{:.1f}"), ("peak RSS", "peak_rss_bytes", "MiB"),
-           ("threads", "threads", "{:d}")]
+COLUMNS = [
+    ("N", "n", "{:d}"),
+    ("bonds", "bonds", "{:,d}"),
+    ("Mbond/s step", "step_bond_updates_per_s", "M"),
+    ("Mbond/s ADR", "adr_bond_updates_per_s", "M"),
+    ("NumPy Mbond/s", "numpy_bond_updates_per_s", "M"),
+    ("ratio", "speedup_vs_numpy", "{:.0f}x"),
+    ("ms/step", "ms_per_step", "{:.2f}"),
+    ("bytes/bond", "bytes_per_bond", "{:.1f}"),
+    ("peak RSS", "peak_rss_bytes", "MiB"),
+    ("threads", "threads", "{:d}"),
+]
 
 
 def _cell(rec: dict, key: str, fmt: str) -> str:
@@ -358,23 +406,30 @@ def main(quick: bool = False, as_json: bool = False, sizes: list[int] | None = N
 
     def progress(rec):
         if not as_json:
-            print(f"  N={rec['n']}: {rec['step_bond_updates_per_s'] / 1e6:.0f} Mbond/s per step", file=sys.stderr,
-                  flush=True)
+            print(
+                f"  N={rec['n']}: {rec['step_bond_updates_per_s'] / 1e6:.0f} Mbond/s per step",
+                file=sys.stderr,
+                flush=True,
+            )
 
     recs = run_sizes(sizes, quick, progress)
     if as_json:
         print(json.dumps(recs, indent=2))
     else:
         r0 = recs[0]
-        print(f"icepd bench: {CASE_PATH.name}, {r0['kinematics']} kinematics, bond breaking on; "
-              f"{r0['cpu']}, {r0['cores']} cores, numba {r0['threading_layer']} threads")
+        print(
+            f"icepd bench: {CASE_PATH.name}, {r0['kinematics']} kinematics, bond breaking on; "
+            f"{r0['cpu']}, {r0['cores']} cores, numba {r0['threading_layer']} threads"
+        )
         print("best of repeats (wall clock); a bond update is one directed bond per force evaluation")
         print(table(recs))
         for r in recs:
             if "contact_ms_per_step" in r:
-                print(f"N={r['n']}, one rigid indenter: {r['contact_ms_per_step']:.2f} ms per step with contact, "
-                      f"{r['no_contact_ms_per_step']:.2f} ms without ({r['contact_step_ratio']:.3f}x; alternating "
-                      f"repeats, best of each); {r['contact_nodes']} nodes in contact at the end")
+                print(
+                    f"N={r['n']}, one rigid indenter: {r['contact_ms_per_step']:.2f} ms per step with contact, "
+                    f"{r['no_contact_ms_per_step']:.2f} ms without ({r['contact_step_ratio']:.3f}x; alternating "
+                    f"repeats, best of each); {r['contact_nodes']} nodes in contact at the end"
+                )
         for r in recs:
             if not r.get("numpy_matches", True):
                 print(f"WARNING: N={r['n']}: NumPy reference forces differ by {r['numpy_max_rel_diff']:.2e} (relative)")
@@ -397,8 +452,12 @@ def contact_step(n: int, steps: int = 100, rounds: int = 3) -> dict:
     case = load_case(case_path(), over)
     r = 2.0e-3
     top = case.plate.ly
-    indented = dataclasses.replace(case, indenter=(dataclasses.replace(
-        _circle_spec(), center=[0.5 * case.plate.lx, top + r], radius=r, velocity=[0.0, -5.0]),))
+    indented = dataclasses.replace(
+        case,
+        indenter=(
+            dataclasses.replace(_circle_spec(), center=[0.5 * case.plate.lx, top + r], radius=r, velocity=[0.0, -5.0]),
+        ),
+    )
     with_contact = build_model(indented)
     dt = case.solver.dt
     time_dynamic(plain, dt, 3, 1)
@@ -410,10 +469,13 @@ def contact_step(n: int, steps: int = 100, rounds: int = 3) -> dict:
         s, res = time_dynamic(with_contact, dt, steps, 1)
         best["contact"] = min(best["contact"], s)
     directed = plain.bonds.directed_count
-    return {"contact_ms_per_step": best["contact"] * 1e3, "no_contact_ms_per_step": best["plain"] * 1e3,
-            "step_with_contact_bond_updates_per_s": directed / best["contact"],
-            "contact_step_ratio": best["contact"] / best["plain"],
-            "contact_nodes": int(res.history["indenter_0_contact_nodes"][-1])}
+    return {
+        "contact_ms_per_step": best["contact"] * 1e3,
+        "no_contact_ms_per_step": best["plain"] * 1e3,
+        "step_with_contact_bond_updates_per_s": directed / best["contact"],
+        "contact_step_ratio": best["contact"] / best["plain"],
+        "contact_nodes": int(res.history["indenter_0_contact_nodes"][-1]),
+    }
 
 
 def _circle_spec():
@@ -430,16 +492,21 @@ QS_CASES = Path(__file__).resolve().parents[3] / "cases"
 def center_crack_square(n: int) -> list[str]:
     """Overrides that make ``cases/center_crack.toml`` a square plate of ``n x n`` nodes (W = H = 50 mm,
     the crack 2a = 25 mm at mid-height)."""
-    return ["plate.ly=0.05", f"grid.nx={n}", f"grid.ny={n}", "precrack.0.start=[0.0125, 0.025]",
-            "precrack.0.end=[0.0375, 0.025]"]
+    return [
+        "plate.ly=0.05",
+        f"grid.nx={n}",
+        f"grid.ny={n}",
+        "precrack.0.start=[0.0125, 0.025]",
+        "precrack.0.end=[0.0375, 0.025]",
+    ]
 
 
 def quasistatic_record(name: str, overrides: list[str]) -> dict:
     """One quasi-static run to the end (complete failure or the last step), timed: solver counters per
     load step and the inner solver's rates (``icepd bench --quasistatic``)."""
     from icepd.case import load_case
-    from icepd.model import build_model
     from icepd.driver.solve import run_case
+    from icepd.model import build_model
 
     case = load_case(QS_CASES / f"{name}.toml", overrides)
     t0 = time.perf_counter()
@@ -447,20 +514,36 @@ def quasistatic_record(name: str, overrides: list[str]) -> dict:
     build_s = time.perf_counter() - t0
     res, s = run_case(case, model)
     steps = max(1, s["steps_done"])
-    return {"case": name, "grid": [case.grid.nx, case.grid.ny], "degrees_of_freedom": s["degrees_of_freedom"],
-            "bond_pairs": model.bonds.count, "build_seconds": build_s, "solver_seconds": res.wall_seconds,
-            "steps_done": s["steps_done"], "load_steps": s["load_steps"], "complete_failure": s["complete_failure"],
-            "solves": s["solves"], "solves_per_step": s["solves"] / steps,
-            "cg_iterations": s["cg_iterations"], "cg_iterations_per_step": s["cg_iterations"] / steps,
-            "factorisations": s["factorisations"], "factor_seconds": s["factor_seconds"],
-            "solves_per_second": s["solves"] / res.wall_seconds,
-            "bond_updates_per_second": res.bond_updates_per_second, "broken_bonds": s["broken_bonds"],
-            "peak_force": s["peak_force"], "unstable_steps": len(s["unstable_steps"]), "cascade": s["cascade"],
-            "cpu": cpu_name(), "cores": cores()}
+    return {
+        "case": name,
+        "grid": [case.grid.nx, case.grid.ny],
+        "degrees_of_freedom": s["degrees_of_freedom"],
+        "bond_pairs": model.bonds.count,
+        "build_seconds": build_s,
+        "solver_seconds": res.wall_seconds,
+        "steps_done": s["steps_done"],
+        "load_steps": s["load_steps"],
+        "complete_failure": s["complete_failure"],
+        "solves": s["solves"],
+        "solves_per_step": s["solves"] / steps,
+        "cg_iterations": s["cg_iterations"],
+        "cg_iterations_per_step": s["cg_iterations"] / steps,
+        "factorisations": s["factorisations"],
+        "factor_seconds": s["factor_seconds"],
+        "solves_per_second": s["solves"] / res.wall_seconds,
+        "bond_updates_per_second": res.bond_updates_per_second,
+        "broken_bonds": s["broken_bonds"],
+        "peak_force": s["peak_force"],
+        "unstable_steps": len(s["unstable_steps"]),
+        "cascade": s["cascade"],
+        "cpu": cpu_name(),
+        "cores": cores(),
+    }
 
 
-def quasistatic_main(quick: bool = False, as_json: bool = False, sizes: list[int] | None = None,
-                     cascade: str = "global") -> int:
+def quasistatic_main(
+    quick: bool = False, as_json: bool = False, sizes: list[int] | None = None, cascade: str = "global"
+) -> int:
     """``icepd bench --quasistatic``: the centre-cracked plate at ``sizes`` x ``sizes`` nodes (default 100
     and 200; quick 40) to complete failure, and the default three-point bending beam (quick: 60 x 12)."""
     sizes = list(sizes) if sizes else ([40] if quick else [100, 200])
@@ -472,22 +555,31 @@ def quasistatic_main(quick: bool = False, as_json: bool = False, sizes: list[int
         rec = quasistatic_record(name, over)
         recs.append(rec)
         if not as_json:
-            print(f"  {name} {rec['grid'][0]}x{rec['grid'][1]}: {rec['solver_seconds']:.1f} s", file=sys.stderr,
-                  flush=True)
+            print(
+                f"  {name} {rec['grid'][0]}x{rec['grid'][1]}: {rec['solver_seconds']:.1f} s",
+                file=sys.stderr,
+                flush=True,
+            )
     if as_json:
         print(json.dumps(recs, indent=2))
         return 0
-    print(f"icepd bench --quasistatic: whole runs to the end, cascade = '{cascade}'; {recs[0]['cpu']}, "
-          f"{recs[0]['cores']} cores")
-    print("| case | nodes | dofs | solver s | steps | solves/step | CG its/step | factorisations (s) | solves/s | "
-          "Mbond/s | broken | failed |")
+    print(
+        f"icepd bench --quasistatic: whole runs to the end, cascade = '{cascade}'; {recs[0]['cpu']}, "
+        f"{recs[0]['cores']} cores"
+    )
+    print(
+        "| case | nodes | dofs | solver s | steps | solves/step | CG its/step | factorisations (s) | solves/s | "
+        "Mbond/s | broken | failed |"
+    )
     print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|")
     for r in recs:
-        print(f"| {r['case']} | {r['grid'][0]}x{r['grid'][1]} | {r['degrees_of_freedom']:,d} | "
-              f"{r['solver_seconds']:.1f} | "
-              f"{r['steps_done']}/{r['load_steps']} | {r['solves_per_step']:.1f} | {r['cg_iterations_per_step']:.1f} | "
-              f"{r['factorisations']} ({r['factor_seconds']:.1f}) | {r['solves_per_second']:.2f} | "
-              f"{r['bond_updates_per_second'] / 1e6:.1f} | {r['broken_bonds']} | {r['complete_failure']} |")
+        print(
+            f"| {r['case']} | {r['grid'][0]}x{r['grid'][1]} | {r['degrees_of_freedom']:,d} | "
+            f"{r['solver_seconds']:.1f} | "
+            f"{r['steps_done']}/{r['load_steps']} | {r['solves_per_step']:.1f} | {r['cg_iterations_per_step']:.1f} | "
+            f"{r['factorisations']} ({r['factor_seconds']:.1f}) | {r['solves_per_second']:.2f} | "
+            f"{r['bond_updates_per_second'] / 1e6:.1f} | {r['broken_bonds']} | {r['complete_failure']} |"
+        )
     return 0
 
 
@@ -501,10 +593,10 @@ def self_contact_cost(n: int = 400, steps: int = 2500, repeats: int = 5) -> dict
     included) on the final state.
     """
     from icepd.case import load_case
-    from icepd.solvers.contact import ContactForce
     from icepd.kernels import numba_threads
     from icepd.model import build_model
     from icepd.solvers import ForceField, solve_dynamic
+    from icepd.solvers.contact import ContactForce
 
     case = load_case(case_path(), [f"grid.nx={n}", f"grid.ny={n}", "contact.self_contact=true"])
     model = build_model(case)
@@ -525,6 +617,11 @@ def self_contact_cost(n: int = 400, steps: int = 2500, repeats: int = 5) -> dict
                 contact.apply(res.u, res.v, case.solver.dt, field.force)
             best_contact = min(best_contact, (time.perf_counter() - t0) / 10)
     reset_bonds(model)
-    return {"n": n, "broken_bonds": int(res.history["broken_bonds"][-1]), "contact_nodes": int(len(contact.cand_iy)),
-            "bond_force_ms": best_bond * 1e3, "self_contact_ms": best_contact * 1e3,
-            "self_contact_to_bond_force": best_contact / best_bond}
+    return {
+        "n": n,
+        "broken_bonds": int(res.history["broken_bonds"][-1]),
+        "contact_nodes": int(len(contact.cand_iy)),
+        "bond_force_ms": best_bond * 1e3,
+        "self_contact_ms": best_contact * 1e3,
+        "self_contact_to_bond_force": best_contact / best_bond,
+    }

@@ -41,14 +41,36 @@ from pathlib import Path
 
 from icepd.case import CaseError
 
-MEASURES = ("intergranular_fraction", "gb_bond_share", "intergranular_ratio", "damaged_area_fraction",
-            "broken_bonds", "broken_grain_boundary", "broken_interior", "max_crack_speed", "mean_crack_speed",
-            "energy_balance_error", "nodes", "bonds", "wall_seconds", "bond_updates_per_second",
-            # ice against structures (first indenter; README 'Ice against structures')
-            "indenter_width", "peak_force", "mean_force", "global_pressure", "mean_pressure", "dominant_frequency",
-            "max_penetration",
-            # quasi-static strength tests (README 'Strength tests')
-            "strength", "displacement_at_peak", "fracture_work", "grains", "solves")
+MEASURES = (
+    "intergranular_fraction",
+    "gb_bond_share",
+    "intergranular_ratio",
+    "damaged_area_fraction",
+    "broken_bonds",
+    "broken_grain_boundary",
+    "broken_interior",
+    "max_crack_speed",
+    "mean_crack_speed",
+    "energy_balance_error",
+    "nodes",
+    "bonds",
+    "wall_seconds",
+    "bond_updates_per_second",
+    # ice against structures (first indenter; README 'Ice against structures')
+    "indenter_width",
+    "peak_force",
+    "mean_force",
+    "global_pressure",
+    "mean_pressure",
+    "dominant_frequency",
+    "max_penetration",
+    # quasi-static strength tests (README 'Strength tests')
+    "strength",
+    "displacement_at_peak",
+    "fracture_work",
+    "grains",
+    "solves",
+)
 SEED_KEY = "grains.seed"
 
 
@@ -58,10 +80,10 @@ class SweepSpec:
 
     case: Path
     out: Path
-    parameters: dict        # dotted key -> list of values
-    follow: dict            # dotted key -> dotted key it copies
-    fixed: dict             # dotted key -> value
-    montage: dict | None    # {"rows": key, "cols": key}
+    parameters: dict  # dotted key -> list of values
+    follow: dict  # dotted key -> dotted key it copies
+    fixed: dict  # dotted key -> value
+    montage: dict | None  # {"rows": key, "cols": key}
 
     def runs(self) -> list[dict]:
         """One dict per run: ``name``, ``values`` (swept keys) and ``overrides``."""
@@ -150,8 +172,8 @@ def run_one(case_path: str, overrides: list[str], run_dir: str, threads: int | N
 
             numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
         from icepd.case import load_case
-        from icepd.solvers.checkpoint import has_checkpoint
         from icepd.driver.runner import run
+        from icepd.solvers.checkpoint import has_checkpoint
 
         case = load_case(case_path, overrides)
         # an interrupted run (checkpoint, no summary.json) continues from its checkpoint
@@ -183,8 +205,13 @@ def _client(scheduler: str | None, workers: int | None, n_runs: int):
     return Client(cluster), cluster, max(1, cores // n), n
 
 
-def run_sweep(spec: SweepSpec, out: str | Path | None = None, scheduler: str | None = None,
-              workers: int | None = None, quiet: bool = False) -> dict:
+def run_sweep(
+    spec: SweepSpec,
+    out: str | Path | None = None,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    quiet: bool = False,
+) -> dict:
     """Run every combination not yet finished; write ``table.csv`` (and ``stats.csv``,
     ``montage.png``).  Returns counts and paths."""
     from dask.distributed import as_completed
@@ -205,8 +232,18 @@ def run_sweep(spec: SweepSpec, out: str | Path | None = None, scheduler: str | N
     if todo:
         client, cluster, threads, slots = _client(scheduler, workers, len(todo))
         try:
-            futures = {client.submit(run_one, str(spec.case), r["overrides"], str(r["run_dir"]), threads,
-                                     key=f"icepd-{r['name']}-{os.getpid()}", pure=False): r for r in todo}
+            futures = {
+                client.submit(
+                    run_one,
+                    str(spec.case),
+                    r["overrides"],
+                    str(r["run_dir"]),
+                    threads,
+                    key=f"icepd-{r['name']}-{os.getpid()}",
+                    pure=False,
+                ): r
+                for r in todo
+            }
             bar = tqdm(total=len(runs), initial=len(results), desc="sweep", unit="run", disable=quiet)
             failed = 0
             for fut in as_completed(futures):
@@ -217,8 +254,13 @@ def run_sweep(spec: SweepSpec, out: str | Path | None = None, scheduler: str | N
                     failed += 1
                     bar.write(f"failed: {r['name']}: {res['error']}")
                 left = len(runs) - len(results)
-                bar.set_postfix(done=len(results) - failed, running=min(slots, left), queued=max(0, left - slots),
-                                failed=failed, refresh=False)
+                bar.set_postfix(
+                    done=len(results) - failed,
+                    running=min(slots, left),
+                    queued=max(0, left - slots),
+                    failed=failed,
+                    refresh=False,
+                )
                 bar.update(1)
             bar.close()
         finally:
@@ -227,8 +269,13 @@ def run_sweep(spec: SweepSpec, out: str | Path | None = None, scheduler: str | N
                 cluster.close()
     rows = [{"name": r["name"], **r["values"], **_row(results[r["name"]])} for r in runs]
     csv_path = write_table(out / "table.csv", rows, list(spec.parameters))
-    report = {"runs": len(runs), "done": sum(r["status"] in ("done", "cached") for r in rows),
-              "failed": sum(r["status"] == "failed" for r in rows), "redone": len(todo), "csv": str(csv_path)}
+    report = {
+        "runs": len(runs),
+        "done": sum(r["status"] in ("done", "cached") for r in rows),
+        "failed": sum(r["status"] == "failed" for r in rows),
+        "redone": len(todo),
+        "csv": str(csv_path),
+    }
     if SEED_KEY in spec.parameters:
         report["stats"] = str(write_stats(out / "stats.csv", rows, [k for k in spec.parameters if k != SEED_KEY]))
     if any(k.startswith("indenter.") for k in spec.parameters):  # global pressure against structure width
@@ -243,11 +290,25 @@ def run_sweep(spec: SweepSpec, out: str | Path | None = None, scheduler: str | N
         from icepd.figures.run import damage_montage
 
         rk, ck = spec.montage["rows"], spec.montage["cols"]
-        items = [{"row": r["values"][rk], "col": r["values"][ck],
-                  "run_dir": r["run_dir"] if results[r["name"]]["status"] != "failed" else None} for r in runs
-                 if all(r["values"][k] == spec.parameters[k][0] for k in spec.parameters if k not in (rk, ck))]
-        report["montage"] = str(damage_montage(items, spec.parameters[rk], spec.parameters[ck],
-                                               rk.rsplit(".", 1)[-1], ck.rsplit(".", 1)[-1], out / "montage.png"))
+        items = [
+            {
+                "row": r["values"][rk],
+                "col": r["values"][ck],
+                "run_dir": r["run_dir"] if results[r["name"]]["status"] != "failed" else None,
+            }
+            for r in runs
+            if all(r["values"][k] == spec.parameters[k][0] for k in spec.parameters if k not in (rk, ck))
+        ]
+        report["montage"] = str(
+            damage_montage(
+                items,
+                spec.parameters[rk],
+                spec.parameters[ck],
+                rk.rsplit(".", 1)[-1],
+                ck.rsplit(".", 1)[-1],
+                out / "montage.png",
+            )
+        )
     return report
 
 
@@ -281,8 +342,17 @@ def write_stats(path: Path, rows: list[dict], group_keys: list[str]) -> Path:
     for row in rows:
         if row["status"] in ("done", "cached"):
             groups.setdefault(tuple(row[k] for k in group_keys), []).append(row)
-    stats_cols = ("intergranular_fraction", "gb_bond_share", "intergranular_ratio", "damaged_area_fraction",
-                  "max_crack_speed", "mean_crack_speed", "strength", "peak_force", "fracture_work")
+    stats_cols = (
+        "intergranular_fraction",
+        "gb_bond_share",
+        "intergranular_ratio",
+        "damaged_area_fraction",
+        "max_crack_speed",
+        "mean_crack_speed",
+        "strength",
+        "peak_force",
+        "fracture_work",
+    )
     columns = [*group_keys, "seeds", *(f"{m}_{s}" for m in stats_cols for s in ("mean", "std"))]
     buf = _io.StringIO()
     writer = csv.DictWriter(buf, fieldnames=columns)

@@ -56,14 +56,20 @@ from pathlib import Path
 
 import numpy as np
 
-from icepd.core import material
 from icepd.analysis.cauchy_born import solve_cauchy_born
 from icepd.case import Case, CaseError
+from icepd.core import material
 from icepd.figures.validation import plot_validation
 
-__all__ = ["validate", "check_case", "fem_stiffness", "real_ice_q", "real_ice_stiffness", "compare_real_ice",
-           "field_errors"]
-
+__all__ = [
+    "validate",
+    "check_case",
+    "fem_stiffness",
+    "real_ice_q",
+    "real_ice_stiffness",
+    "compare_real_ice",
+    "field_errors",
+]
 
 
 def check_case(case: Case) -> float:
@@ -82,12 +88,16 @@ def check_case(case: Case) -> float:
         raise CaseError("bc: validation against FEM needs exactly one traction, on edge 'top' with component 'y'")
     clamp = [bc for bc in case.bc if bc.type == "fixed" and bc.edge == "bottom"]
     if len(clamp) != 1 or set(clamp[0].components) != {"x", "y"}:
-        raise CaseError("bc: validation against FEM needs the bottom edge clamped: "
-                        "[[bc]] type = 'fixed', edge = 'bottom', components = ['x', 'y']")
+        raise CaseError(
+            "bc: validation against FEM needs the bottom edge clamped: "
+            "[[bc]] type = 'fixed', edge = 'bottom', components = ['x', 'y']"
+        )
     others = [f"{bc.type} on {bc.edge or bc.at}" for bc in case.bc if bc not in tractions and bc not in clamp]
     if others:
-        raise CaseError(f"bc: validation against FEM allows only the top traction and the clamped bottom; "
-                        f"remove {', '.join(others)}")
+        raise CaseError(
+            f"bc: validation against FEM allows only the top traction and the clamped bottom; "
+            f"remove {', '.join(others)}"
+        )
     return float(tractions[0].value)
 
 
@@ -123,14 +133,19 @@ def real_ice_q(case: Case) -> tuple[float, float, float, float]:
     m = case.material
     _, _, g12, g66 = material.gammon_q()
     fitted = m.crystal == "fitted"
-    return (m.q11, m.q22, m.q12 if fitted and m.q12 is not None else g12,
-            m.q66 if fitted and m.q66 is not None else g66)
+    return (
+        m.q11,
+        m.q22,
+        m.q12 if fitted and m.q12 is not None else g12,
+        m.q66 if fitted and m.q66 is not None else g66,
+    )
 
 
 def real_ice_stiffness(model):
     """``stiffness_at`` of real ice: :func:`real_ice_q`, rotated to each grain's exact angle."""
-    return grain_stiffness(model.polycrystal, material.reduced_stiffness(*real_ice_q(model.case)),
-                           model.polycrystal.theta)
+    return grain_stiffness(
+        model.polycrystal, material.reduced_stiffness(*real_ice_q(model.case)), model.polycrystal.theta
+    )
 
 
 def field_errors(u_pd: np.ndarray, u_fem: np.ndarray) -> dict:
@@ -139,17 +154,20 @@ def field_errors(u_pd: np.ndarray, u_fem: np.ndarray) -> dict:
     for a, name in enumerate(("u_x", "u_y")):
         diff = u_pd[:, a] - u_fem[:, a]
         norm = float(np.linalg.norm(u_fem[:, a]))
-        out[name] = {"rel_l2": float(np.linalg.norm(diff) / norm) if norm > 0 else float("inf"),
-                     "max_abs_error": float(np.max(np.abs(diff))) if len(diff) else 0.0,
-                     "max_abs_fem": float(np.max(np.abs(u_fem[:, a]))) if len(diff) else 0.0}
+        out[name] = {
+            "rel_l2": float(np.linalg.norm(diff) / norm) if norm > 0 else float("inf"),
+            "max_abs_error": float(np.max(np.abs(diff))) if len(diff) else 0.0,
+            "max_abs_fem": float(np.max(np.abs(u_fem[:, a]))) if len(diff) else 0.0,
+        }
     return out
 
 
 def _solve_fem(case: Case, stiffness_at, traction: float, mesh_size: float):
     from icepd.analysis.fem import solve_plate
 
-    return solve_plate(case.plate.lx, case.plate.ly, stiffness_at, traction, bottom="clamped",
-                       mesh_size=mesh_size, element="quad2")
+    return solve_plate(
+        case.plate.lx, case.plate.ly, stiffness_at, traction, bottom="clamped", mesh_size=mesh_size, element="quad2"
+    )
 
 
 def other_law_case(case: Case) -> Case:
@@ -163,9 +181,20 @@ def other_law_case(case: Case) -> Case:
     return case_from_dict(data, source=case.source)
 
 
-def compare_real_ice(case: Case, model, x: np.ndarray, u_pd: np.ndarray, u_fem: np.ndarray, traction: float,
-                     mesh_size: float, inner: np.ndarray, *, other_law: bool = True, other_fem: bool = False,
-                     quiet: bool = True) -> dict:
+def compare_real_ice(
+    case: Case,
+    model,
+    x: np.ndarray,
+    u_pd: np.ndarray,
+    u_fem: np.ndarray,
+    traction: float,
+    mesh_size: float,
+    inner: np.ndarray,
+    *,
+    other_law: bool = True,
+    other_fem: bool = False,
+    quiet: bool = True,
+) -> dict:
     """Both crystal laws against one FEM of real ice (:func:`real_ice_stiffness`, exact angles).
 
     ``x`` (N, 2) real PD nodes (m), ``u_pd`` this case's PD and ``u_fem`` its
@@ -179,13 +208,17 @@ def compare_real_ice(case: Case, model, x: np.ndarray, u_pd: np.ndarray, u_fem: 
     last is the material's own gap (for the fitted law: the Cauchy relation;
     for the paper law: Q12 = Q66 = Q22/3 and snapping).
     """
-    from icepd.model import build_model
     from icepd.driver.runner import run
+    from icepd.model import build_model
 
     t0 = time.perf_counter()
     u_real = _solve_fem(case, real_ice_stiffness(model), traction, mesh_size).sample(x)
-    report = {"q": list(real_ice_q(case)), "fem_seconds": time.perf_counter() - t0, "laws": {},
-              "represented_vs_real": field_errors(u_fem, u_real)}
+    report = {
+        "q": list(real_ice_q(case)),
+        "fem_seconds": time.perf_counter() - t0,
+        "laws": {},
+        "represented_vs_real": field_errors(u_fem, u_real),
+    }
     solutions = {case.material.crystal: u_pd}
     try:
         other = other_law_case(case) if other_law else None
@@ -203,9 +236,18 @@ def compare_real_ice(case: Case, model, x: np.ndarray, u_pd: np.ndarray, u_fem: 
     return report
 
 
-def validate(case: Case, out: str | Path | None, quiet: bool = True, *, fem_mesh_size: float | None = None,
-             refinement: bool = True, figures: bool = True, cauchy_born: bool = False,
-             real_ice: bool = True, other_fem: bool = False) -> dict:
+def validate(
+    case: Case,
+    out: str | Path | None,
+    quiet: bool = True,
+    *,
+    fem_mesh_size: float | None = None,
+    refinement: bool = True,
+    figures: bool = True,
+    cauchy_born: bool = False,
+    real_ice: bool = True,
+    other_fem: bool = False,
+) -> dict:
     """Compare the PD solution of ``case`` with FEM; write ``validation.json`` and figures to ``out``.
 
     ``fem_mesh_size``: FEM element size h (m), default the PD grid spacing
@@ -224,8 +266,8 @@ def validate(case: Case, out: str | Path | None, quiet: bool = True, *, fem_mesh
              the free and loaded edges (left, right, top),
          "pd": ADR iterations, residual, ..., "fem": mesh, refinement, ...}
     """
-    from icepd.model import build_model
     from icepd.driver.runner import run
+    from icepd.model import build_model
 
     traction = check_case(case)
     model = build_model(case)
@@ -247,16 +289,33 @@ def validate(case: Case, out: str | Path | None, quiet: bool = True, *, fem_mesh
     p = case.plate
     margin = 3.0 * case.horizon
     inner = (x[:, 0] > margin) & (x[:, 0] < p.lx - margin) & (x[:, 1] < p.ly - margin)
-    report["away_from_edges"] = {"margin_m": margin, "nodes": int(inner.sum()),
-                                 **field_errors(u_pd[inner], u_fem[inner])}
+    report["away_from_edges"] = {
+        "margin_m": margin,
+        "nodes": int(inner.sum()),
+        **field_errors(u_pd[inner], u_fem[inner]),
+    }
     s = result.summary
-    report["pd"] = {"converged": s["converged"], "iterations": s["iterations"], "residual": s["residual"],
-                    "tolerance": s["tolerance"], "solver_seconds": s["solver_seconds"],
-                    "dx": case.dx, "horizon": case.horizon, "grid": [case.grid.nx, case.grid.ny],
-                    "c1": model.constants["c1"], "calibration": model.constants["calibration"]}
-    fem: dict = {"element": "quad2", "bottom": "clamped", "mesh_size": sol.mesh_size,
-                 "n_elements": sol.n_elements, "traction": traction, "seconds": fem_seconds,
-                 "q": {k: model.constants[k] for k in ("q11", "q22", "q12")} | {"q66": model.constants["q12"]}}
+    report["pd"] = {
+        "converged": s["converged"],
+        "iterations": s["iterations"],
+        "residual": s["residual"],
+        "tolerance": s["tolerance"],
+        "solver_seconds": s["solver_seconds"],
+        "dx": case.dx,
+        "horizon": case.horizon,
+        "grid": [case.grid.nx, case.grid.ny],
+        "c1": model.constants["c1"],
+        "calibration": model.constants["calibration"],
+    }
+    fem: dict = {
+        "element": "quad2",
+        "bottom": "clamped",
+        "mesh_size": sol.mesh_size,
+        "n_elements": sol.n_elements,
+        "traction": traction,
+        "seconds": fem_seconds,
+        "q": {k: model.constants[k] for k in ("q11", "q22", "q12")} | {"q66": model.constants["q12"]},
+    }
     if refinement:
         coarse = _solve_fem(case, stiffness_at, traction, 2.0 * h)
         u_coarse = coarse.sample(x)
@@ -268,27 +327,35 @@ def validate(case: Case, out: str | Path | None, quiet: bool = True, *, fem_mesh
         }
     report["fem"] = fem
     if real_ice and model.polycrystal is not None:
-        report["real_ice"] = compare_real_ice(case, model, x, u_pd, u_fem, traction, h, inner, other_fem=other_fem,
-                                              quiet=quiet)
+        report["real_ice"] = compare_real_ice(
+            case, model, x, u_pd, u_fem, traction, h, inner, other_fem=other_fem, quiet=quiet
+        )
     u_cb = None
     if cauchy_born:
         t0 = time.perf_counter()
         linearised = case.solver.kinematics == "linear"
         cb, iterations, residual = solve_cauchy_born(model, traction, h, linearised=linearised)
         u_cb = cb.sample(x)
-        report["cauchy_born_fem"] = {"linearised": linearised, "newton_iterations": iterations,
-                                     "residual": residual, "seconds": time.perf_counter() - t0,
-                                     **field_errors(u_pd, u_cb),
-                                     "away_from_edges": field_errors(u_pd[inner], u_cb[inner]),
-                                     "vs_linear_fem": field_errors(u_cb, u_fem)}
+        report["cauchy_born_fem"] = {
+            "linearised": linearised,
+            "newton_iterations": iterations,
+            "residual": residual,
+            "seconds": time.perf_counter() - t0,
+            **field_errors(u_pd, u_cb),
+            "away_from_edges": field_errors(u_pd[inner], u_cb[inner]),
+            "vs_linear_fem": field_errors(u_cb, u_fem),
+        }
     if model.polycrystal is not None:
         theta = model.polycrystal.theta
         snapped = model.grain_theta_snapped
         diff = np.abs(np.mod(theta - snapped + np.pi / 2, np.pi) - np.pi / 2)
-        report["grains"] = {"count": model.polycrystal.count, **model.crystal_summary(),
-                            "theta_deg": np.degrees(theta).tolist(),
-                            "theta_snapped_deg": np.degrees(snapped).tolist(),
-                            "max_snap_deg": float(np.degrees(diff.max()))}
+        report["grains"] = {
+            "count": model.polycrystal.count,
+            **model.crystal_summary(),
+            "theta_deg": np.degrees(theta).tolist(),
+            "theta_snapped_deg": np.degrees(snapped).tolist(),
+            "max_snap_deg": float(np.degrees(diff.max())),
+        }
     report["wall_seconds"] = s["wall_seconds"] + fem_seconds
 
     if out is not None:
