@@ -51,7 +51,15 @@ plugins:
 
 nav:
   - Home: index.md
+  - Getting started: getting-started.md
+  - Case-file reference: case-files.md
   - Physics and validation:
+      - Physics and the choices made: physics.md
       - Validation against FEM: validation.md
+      - Dynamic fracture: fracture.md
   - Strength tests: strength.md
   - Ice against structures: ice_loads.md
+  - Sweeps: sweeps.md
+  - Performance: performance.md
+  - Developer notes: developer.md
+  # "API reference" (one page per module of src/icepd) is added by docs/hooks/api_pages.py
