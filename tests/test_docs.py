@@ -361,6 +361,16 @@ def test_case_reference_lists_every_key_of_the_schema():
     assert "| `density` | number | `917.0` | must be &gt; 0 | kg/m^3 |" in material
 
 
+def test_case_reference_page_gets_the_tables():
+    """The hook fills the reference page: the marker and the note for unbuilt readers give way to the tables."""
+    hook = _hook("case_reference")
+    page = (REPO / "docs" / "case-files.md").read_text(encoding="utf-8")
+    assert page.count(hook.MARKER) == 1
+    built = hook.fill(page)
+    assert hook.MARKER not in built and hook.END not in built and "generated when the site is built" not in built
+    assert "## `[solver]`" in built and "## Shapes and regions" in built
+
+
 def test_case_reference_units_come_from_the_doc_strings():
     hook = _hook("case_reference")
     assert hook.units("velocity (m/s), traction (Pa), displacement (m, final) or total force (N)") == "m/s, Pa, m, N"

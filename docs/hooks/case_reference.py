@@ -1,7 +1,8 @@
 """MkDocs hook: the case-file reference tables, generated from the schema at build time.
 
-A page that holds the line ``<!-- case-reference -->`` gets it replaced by one
-table per case-file table: the top-level keys (``TOP_SCALARS``), every
+A page that holds the line ``<!-- case-reference -->`` gets it replaced (up to
+``<!-- /case-reference -->``, if there is one: a note for readers of the
+unbuilt page, e.g. on GitHub) by one table per case-file table: the top-level keys (``TOP_SCALARS``), every
 ``[table]`` of ``TABLES`` and every ``[[array]]`` of ``ARRAYS``, with each
 field's key, type, default, allowed values or check, unit and description, all
 read from the frozen dataclasses of :mod:`icepd.case` (``dataclasses.fields``
@@ -26,6 +27,7 @@ import sys
 from pathlib import Path
 
 MARKER = "<!-- case-reference -->"
+END = "<!-- /case-reference -->"
 SRC = Path(__file__).resolve().parents[2] / "src"
 
 TYPE_NAMES = {int: "integer", float: "number", str: "string", bool: "true/false", list: "array", dict: "table"}
@@ -147,7 +149,15 @@ def reference_markdown(level: int = 2) -> str:
     return "\n".join(out) + "\n"
 
 
-def on_page_markdown(markdown: str, page, config, files) -> str:  # MkDocs event
+def fill(markdown: str) -> str:
+    """``markdown`` with the reference tables in place of ``<!-- case-reference -->`` and, when it has one,
+    everything up to ``<!-- /case-reference -->`` (a note for readers of the unbuilt page)."""
     if MARKER not in markdown:
         return markdown
-    return markdown.replace(MARKER, reference_markdown())
+    tables = reference_markdown()
+    return re.sub(re.escape(MARKER) + r"(?:.*?" + re.escape(END) + r")?", lambda m: tables, markdown,
+                  count=1, flags=re.S)
+
+
+def on_page_markdown(markdown: str, page, config, files) -> str:  # MkDocs event
+    return fill(markdown)
