@@ -106,7 +106,7 @@ class MaterialSpec:
         kind=str,
         allowed=("paper", "fitted"),
         doc="ice: 'paper' two-family law (Eqs 9-17, c-axes snapped) or 'fitted' constants per "
-        "lattice direction at the exact angles (README 'Crystal laws')",
+        "lattice direction at the exact angles (docs/physics.md, 'Crystal laws')",
     )
     calibrate: bool = _spec(
         True,
@@ -155,7 +155,7 @@ class SolverSpec:
         0,
         kind=int,
         check=_non_negative,
-        doc="dynamic: write a restart file every N steps (0: not by steps; README 'Long runs: checkpoint and resume')",
+        doc="dynamic: write a restart file every N steps (0: not by steps; docs/getting-started.md, 'Long runs')",
     )
     checkpoint_seconds: float = _spec(
         0.0,
@@ -278,7 +278,7 @@ INDENTER_SHAPES = ("circle", "polygon", "flat")
 
 @dataclass(frozen=True)
 class IndenterSpec:
-    """A rigid body pressed into the ice (README 'Ice against structures'); positions at t = 0."""
+    """A rigid body pressed into the ice (docs/ice_loads.md); positions at t = 0."""
 
     shape: str = _spec(kind=str, allowed=INDENTER_SHAPES)
     center: list | None = _spec(
@@ -305,10 +305,13 @@ class IndenterSpec:
 
 @dataclass(frozen=True)
 class ContactSpec:
-    """Penalty contact between ice nodes and the indenters (README 'Ice against structures')."""
+    """Penalty contact between ice nodes and the indenters (docs/ice_loads.md)."""
 
     stiffness: float | None = _spec(
-        None, kind=NUM, check=_positive, doc="penalty k (N/m^4: force density per metre of overlap); default README"
+        None,
+        kind=NUM,
+        check=_positive,
+        doc="penalty k (N/m^4: force density per metre of overlap); default: docs/ice_loads.md",
     )
     distance: float | None = _spec(None, kind=NUM, check=_positive, doc="contact distance (m); default dx/2")
     mu: float = _spec(0.0, kind=NUM, check=_non_negative, doc="Coulomb friction coefficient")
@@ -320,7 +323,7 @@ class ContactSpec:
 
 @dataclass(frozen=True)
 class StrengthSpec:
-    """How a quasi-static run turns its peak force into a strength (README 'Strength tests')."""
+    """How a quasi-static run turns its peak force into a strength (docs/strength.md)."""
 
     measure: str = _spec("none", kind=str, allowed=("none", "tension", "three_point_bending"))
     ligament: float | None = _spec(

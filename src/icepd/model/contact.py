@@ -7,7 +7,7 @@ bond forces of a step, :meth:`~icepd.solvers.contact.ContactForce.apply` adds th
 densities of every indenter (:func:`icepd.kernels.contact.contact_forces`) to
 the real nodes.  Only real nodes touch a body (virtual layers never do).
 
-Defaults and the formulas behind them (README 'Ice against structures'):
+Defaults and the formulas behind them (docs/ice_loads.md):
 
 - contact distance ``d_c = dx / 2``: a node stands for its cell, whose face
   lies dx/2 from it, so a body touches the ice when it touches the cells;

@@ -33,7 +33,7 @@ def estimate_bytes(shape: tuple[int, int], stencil_size: int, code_itemsize: int
     The constants are counted arrays except ``PROCESS_BYTES`` and
     ``VTU_NODE_BYTES``, measured (``python benchmarks/memory.py``); against the
     measured peak of the fracture case from 100^2 to 2000^2 nodes the estimate
-    is within 2% with fields.vtu and 10% without (README, Performance).  The
+    is within 2% with fields.vtu and 10% without (docs/performance.md).  The
     model build peaks below the solver (it builds the bonds offset by offset).
     """
     ny, nx = shape

@@ -147,7 +147,7 @@ class ContactForce:
         self.cand_iy, self.cand_ix = iy.astype(np.int64), ix.astype(np.int64)
 
     def __call__(self, model, state) -> dict:
-        """History entries (see README 'Ice against structures')."""
+        """History entries (see docs/ice_loads.md)."""
         s = self.setup
         row = {
             "contact_energy": float(self.last[:, 3].sum()) * s.volume + self.self_energy,

@@ -310,7 +310,7 @@ def run_sizes(sizes, quick: bool, progress=None) -> list[dict]:
             steps = 200 if n <= 200 else 100
             kw = dict(steps=steps, repeats=3, adr_iterations=steps, numpy_steps=3 if n <= 200 else 2, numpy_repeats=2)
         rec = measure(n, **kw)
-        if n == max(sizes):  # one indenter against the same plate (README 'Ice against structures')
+        if n == max(sizes):  # one indenter against the same plate (docs/ice_loads.md)
             rec.update(contact_step(n, steps=kw["steps"], rounds=kw["repeats"]))
         recs.append(rec)
         if progress:

@@ -56,7 +56,7 @@ MEASURES = (
     "bonds",
     "wall_seconds",
     "bond_updates_per_second",
-    # ice against structures (first indenter; README 'Ice against structures')
+    # ice against structures (first indenter; docs/ice_loads.md)
     "indenter_width",
     "peak_force",
     "mean_force",
@@ -64,7 +64,7 @@ MEASURES = (
     "mean_pressure",
     "dominant_frequency",
     "max_penetration",
-    # quasi-static strength tests (README 'Strength tests')
+    # quasi-static strength tests (docs/strength.md)
     "strength",
     "displacement_at_peak",
     "fracture_work",
