@@ -1,5 +1,10 @@
 """Explicit dynamics: velocity Verlet (central difference) on the force field.
 
+The loop of :func:`solve_dynamic` calls the step's parts (:mod:`icepd.solvers.verlet`)
+and its participants: the thread tuner (:class:`~icepd.kernels.dispatch.ThreadTuner`),
+the observers (history rows), the force contributions (contact), the checkpointer
+(:class:`~icepd.solvers.checkpoint.Checkpointer`) and the progress bar.
+
 Energy bookkeeping (J): kinetic energy of the free components, elastic energy
 of intact bonds, dissipated energy (stored in bonds when they broke), and the
 external work of body forces on free nodes plus the work of the prescribed
@@ -10,44 +15,34 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from icepd.case import CaseError
 from icepd.kernels import numba_threads
-from icepd.kernels.bond_state import damage
 from icepd.kernels.dispatch import ThreadTuner
-from icepd.kernels.integrate import kick_drift, masked_square_sum, sparse_dot
 from icepd.model import Model
 from icepd.solvers.checkpoint import named_participants
-from icepd.solvers.contact import ContactForce
 from icepd.solvers.forces import ForceField
 from icepd.solvers.progress import progress_bar
+from icepd.solvers.verlet import (
+    Observer,
+    append_row,
+    close_and_open,
+    close_step,
+    initial_forces,
+    observe,
+    open_step,
+    set_up,
+    snapshot,
+    update_forces,
+)
 
 
 class StabilityError(CaseError):
     """The requested time step exceeds the stability bound."""
-
-
-@dataclass
-class DynamicState:
-    """What observers see at a history step (arrays are live views; copy to keep)."""
-
-    step: int
-    time: float
-    u: np.ndarray
-    v: np.ndarray
-    force: np.ndarray
-    elastic_energy: float
-    kinetic_energy: float
-    external_work: float
-    dissipated_energy: float
-    broken_bonds: int
-
-
-Observer = Callable[[Model, DynamicState], dict]
 
 
 @dataclass
@@ -126,147 +121,56 @@ def solve_dynamic(
     without bond forces to compile the other kernels of a run).
     """
     check_time_step(model, dt)
-    loads = model.loads
-    free = loads.free
-    driven = loads.driven
-    volume = model.lattice.volume
-    rho = model.density
-    inv_rho = 1.0 / rho
-    hdt = 0.5 * dt
-    shape = (2,) + model.lattice.shape
-    u = np.zeros(shape)
-    v = np.zeros(shape)
-    body = np.ascontiguousarray(np.where(free, loads.body_force, 0.0))
-    has_body = bool(np.any(body))
-    free_u8 = np.ascontiguousarray(free, dtype=np.uint8)
-    field_ = force_field(model, linear=linear, breaking=breaking, precision=precision)
-    single, u_single = field_.single, field_.u_single  # float32: the drift also updates the kernel's copy of u
-    driven_idx = np.flatnonzero(driven).astype(np.int64)
-    ramped = bool(np.any(loads.ramp.ravel()[driven_idx] > 0))
-    driven_du = dt * loads.velocity_at(0.0, driven_idx)  # prescribed: the same every step unless ramped
-    body_idx = np.flatnonzero(body).astype(np.int64)
-    body_vals = body.ravel()[body_idx].astype(np.float64)
-    row_scratch = np.zeros(shape[1])
-    force_flat = field_.force.reshape(-1)
-    v_flat = v.reshape(-1)
-    v_flat[driven_idx] = loads.velocity_at(0.0, driven_idx)
-    if model.case.solver.initial_velocity is not None:  # the whole sheet moves at t = 0 (free components)
-        for c in range(2):
-            v[c][free[c]] = model.case.solver.initial_velocity[c]
-    contact = ContactForce(model.contact, model.lattice.shape) if model.contact is not None else None
-    if contact is not None:  # rigid indenters: a second force contribution, and an observer of its history
-        observers = (*observers, contact)
-
-    def is_history(step: int) -> bool:
-        return step % history_every == 0 or step == steps
-
-    def drive(t_mid: float) -> None:
-        """Ramped layers: the velocity of the coming drift (the one to mid-step time ``t_mid``)."""
-        if ramped:
-            v_flat[driven_idx] = loads.velocity_at(t_mid, driven_idx)
-
-    elastic, broken_energy, broken = field_.evaluate(u, energy=True)
-    if contact is not None:
-        contact.apply(u, v, 0.0, field_.force)
-    power = sparse_dot(force_flat, driven_idx, driven_du)  # f . du of the driven components, this force
-    force_driven = force_flat[driven_idx].astype(np.float64) if ramped else None  # f_{n-1} at the driven components
-    work = 0.0
-    dissipated = broken_energy
-    broken_total = broken
+    st = set_up(model, dt, linear=linear, breaking=breaking, precision=precision, force_field=force_field)
+    observers = (*observers, *st.contributions)  # contact: a force contribution, and an observer of its history
+    elastic = initial_forces(st)
     history: dict[str, list] = {}
     snapshots = []
     first = 1  # the first step this call integrates
-    # what a checkpoint holds besides the scalars: arrays changed in place, participants with state
-    state_arrays = {"u": u, "v": v, "code": model.bonds.code, **({"u_single": u_single} if single else {})}
-    participants = named_participants(observers)
+    participants = named_participants(observers)  # what a checkpoint holds besides arrays and scalars
     resume = checkpoint.state if checkpoint is not None else None
     if resume is not None:  # continue after the checkpoint's step: its u, v, codes and accumulators
-        checkpoint.restore({**state_arrays, **({"force_driven": force_driven} if ramped else {})}, participants)
+        checkpoint.restore(st.checkpoint_arrays(), participants)
         first = resume.step + 1
-        work, dissipated, broken_total, power = (
+        st.work, st.dissipated, st.broken_total, st.power = (
             resume.scalars[k] for k in ("work", "dissipated", "broken_total", "power")
         )
         history, snapshots = resume.history, resume.snapshots
 
-    def record(step: int, elastic: float):
-        kinetic = 0.5 * rho * volume * masked_square_sum(v, free_u8, row_scratch)
-        state = DynamicState(step, step * dt, u, v, field_.force, elastic, kinetic, work, dissipated, broken_total)
-        row = {
-            "step": step,
-            "time": state.time,
-            "kinetic_energy": kinetic,
-            "elastic_energy": elastic,
-            "external_work": work,
-            "dissipated_energy": dissipated,
-            "broken_bonds": broken_total,
-        }
-        for obs in observers:
-            row.update(obs(model, state))
-        for key, value in row.items():
-            history.setdefault(key, []).append(value)
-
-    tuner = ThreadTuner(field_.threads)  # the faster of field_.threads and 1, by timed steps
-    with numba_threads(field_.threads):  # node passes as the force kernel
+    tuner = ThreadTuner(st.field.threads)  # the faster of the field's threads and 1, by timed steps
+    with numba_threads(st.field.threads):  # node passes as the force kernel
         if resume is None:
-            record(0, elastic)
+            append_row(history, observe(st, 0, elastic, observers))
         t0 = time.perf_counter()
         bar = progress_bar(steps, "dynamic", quiet)
-        if resume is None:  # opening half kick and drift of step 1
-            drive(0.5 * dt)
-            kick_drift(u, v, field_.force, body, free_u8, has_body, inv_rho, hdt, dt, 1, True, u_single, single)
+        if resume is None:
+            open_step(st, 0.5 * dt)
         for step in range(first, steps + 1):
-            field_.threads = tuner.begin()
-            # u, v now hold u_n and v_{n-1/2}; du = dt v_{n-1/2}
-            if has_body:
-                work += volume * sparse_dot(v_flat, body_idx, body_vals) * dt
-            if ramped:  # this step's du of the driven components, against the previous force
-                driven_du = dt * v_flat[driven_idx]
-                power_old = float(np.dot(force_driven, driven_du))
-            else:
-                power_old = power
-            want = is_history(step)
-            elastic, broken_energy, broken = field_.evaluate(u, energy=want, u_is_current=True)
-            if contact is not None:  # contact forces after the bond forces; the indenters' work is external work
-                work += contact.apply(u, v, step * dt, field_.force)
-            power = sparse_dot(force_flat, driven_idx, driven_du)
-            work -= 0.5 * volume * (power_old + power)
-            if ramped:
-                force_driven = force_flat[driven_idx].astype(np.float64)
-            dissipated += broken_energy
-            broken_total += broken
+            st.field.threads = tuner.begin()
+            recorded = step % history_every == 0 or step == steps
+            elastic = update_forces(st, step, energy=recorded)
             snap = bool(snapshot_every) and step % snapshot_every == 0
-            if want or snap or step == steps:
-                kick_drift(u, v, field_.force, body, free_u8, has_body, inv_rho, hdt, dt, 1, False, u_single, single)
-                if want:
-                    record(step, elastic)
+            if recorded or snap:  # the state at u_n, v_n: the closing half kick on its own
+                close_step(st)
+                if recorded:
+                    append_row(history, observe(st, step, elastic, observers))
                     bar.update(step - bar.n)
                 if snap:
-                    snapshots.append(
-                        {
-                            "step": step,
-                            "time": step * dt,
-                            "u": u.copy(),
-                            "v": v.copy(),
-                            "damage": damage(model.lattice, model.bonds),
-                        }
-                    )
+                    snapshots.append(snapshot(st, step))
                 if step < steps:
-                    drive((step + 0.5) * dt)
-                    kick_drift(u, v, field_.force, body, free_u8, has_body, inv_rho, hdt, dt, 1, True, u_single, single)
+                    open_step(st, (step + 0.5) * dt)
             else:
-                drive((step + 0.5) * dt)
-                kick_drift(u, v, field_.force, body, free_u8, has_body, inv_rho, hdt, dt, 2, True, u_single, single)
-            tuner.end(timed=not (want or snap))
+                close_and_open(st, (step + 0.5) * dt)
+            tuner.end(timed=not (recorded or snap))
             if checkpoint is not None and step < steps and checkpoint.due(step):
                 # u, v hold u_{n+1}, v_{n+1/2}: the state at the top of the next step
-                ramp_state = {"force_driven": force_driven} if ramped else {}
                 if checkpoint.stop_signal is not None:
                     bar.close()  # the write raises Interrupted: clear the bar for the message
                 checkpoint.write(
                     step,
                     steps,
-                    arrays={**state_arrays, **ramp_state},
-                    scalars={"work": work, "dissipated": dissipated, "broken_total": broken_total, "power": power},
+                    arrays=st.checkpoint_arrays(),
+                    scalars=st.checkpoint_scalars(),
                     history=history,
                     snapshots=snapshots,
                     parts=participants,
@@ -274,12 +178,11 @@ def solve_dynamic(
                 )
         bar.close()
     wall = time.perf_counter() - t0
-    hist = {k: np.asarray(vals) for k, vals in history.items()}
-    rate = field_.bond_updates * (steps - first + 1) / wall if wall > 0 else float("nan")
+    rate = st.field.bond_updates * (steps - first + 1) / wall if wall > 0 else float("nan")
     return DynamicResult(
-        u=u,
-        v=v,
-        history=hist,
+        u=st.u,
+        v=st.v,
+        history={k: np.asarray(vals) for k, vals in history.items()},
         steps=steps,
         dt=dt,
         wall_seconds=wall,
