@@ -284,7 +284,7 @@ def test_every_step_ends_without_an_overstretched_bond(cascade):
 
 def test_solve_cap_stops_the_run_with_a_message():
     """solver.max_solves caps the solves of one load step: the run stops there and says why."""
-    from icepd.cli import report_lines
+    from icepd.driver.report import quasistatic_lines as report_lines
 
     result = run(center_crack(30, "solver.max_solves=2"))
     s = result.summary

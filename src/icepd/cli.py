@@ -16,7 +16,6 @@ import sys
 from pathlib import Path
 
 EXIT_BAD_INPUT = 2
-OUTPUT_MARKERS = ("summary.json", "result.h5", "case.toml", "validation.json")  # files icepd writes
 OPTIONAL_MODULES = {"skfem": "icepd[fem]", "dask": "icepd[sweep]", "distributed": "icepd[sweep]"}
 
 
@@ -128,7 +127,9 @@ def _announce_compile(quiet: bool, case) -> None:
 def cmd_run(args) -> int:
     from icepd.case import CaseError
     from icepd.driver.background import start_background
-    from icepd.driver.resume import resume_case
+    from icepd.driver.report import run_report
+    from icepd.driver.resume import refuse_stopped_run, resume_case
+    from icepd.output.run_dir import check_out_dir, default_out
     from icepd.solvers import checkpoint
 
     if args.resume:
@@ -141,7 +142,7 @@ def cmd_run(args) -> int:
     else:
         case = _load(args)
         out = Path(args.out) if args.out else default_out(case.name)
-        _refuse_stopped_run(out, getattr(args, "overwrite", False))
+        refuse_stopped_run(out, getattr(args, "overwrite", False))
         check_out_dir(out, args.overwrite)
     args.background = start_background(case, figures=case.output.figures and not args.no_figures)
     from icepd.driver.runner import run
@@ -170,144 +171,14 @@ def cmd_run(args) -> int:
     except checkpoint.Interrupted as stop:
         print(f"icepd: {stop}\n  resume with: {stop.resume_command()}", file=sys.stderr, flush=True)
         return checkpoint.EXIT_INTERRUPTED
-    s = result.summary
-    print(f"{case.name}: {s['kind']} run, {s['nodes']} nodes, {s['bonds']} bonds")
-    if s["kind"] == "static":
-        state = "converged" if s["converged"] else "NOT converged"
-        print(f"  ADR {state} in {s['iterations']} iterations, residual {s['residual']:.2e}")
-    elif s["kind"] == "quasistatic":
-        for line in report_lines(s):
-            print(f"  {line}")
-    else:
-        print(
-            f"  {s['steps']} steps of {s['dt']:.3g} s, {s['broken_bonds']} bonds broken, "
-            f"energy balance error {s['energy_balance_error']:.2e}"
-        )
-        for key in ("intergranular_fraction", "damaged_area_fraction", "gb_bond_share"):
-            if key in s and s[key] is not None:
-                print(f"  {key.replace('_', ' ')}: {s[key]:.4g}")
-        _print_crack_speeds(s)
-    if "compile_seconds" in s:
-        print(f"  compile: {s['compile_seconds']:.1f} s (numba kernels compiled, or loaded from numba's cache)")
-    print(
-        f"  {s['bond_updates_per_second'] / 1e6:.0f} million bond updates per second over "
-        f"{s['solver_seconds']:.1f} s of solver work, {s['wall_seconds']:.1f} s wall"
-    )
-    print(f"  results: {out}/ (result.h5, fields.vtu, summary.json)")
-    if case.output.figures and not args.no_figures:
-        pngs = ", ".join(sorted(p.name for p in out.glob("*.png")))
-        print(f"  pictures: {out}/ ({pngs})")
+    for line in run_report(result.summary, out, pictures=case.output.figures and not args.no_figures):
+        print(line)
     return 0
-
-
-def _print_crack_speeds(s: dict) -> None:
-    """Crack speeds with their uncertainty and window; coalescence jumps apart (metrics.py)."""
-    if s.get("max_crack_speed") is not None:
-        mean = (
-            ""
-            if s.get("mean_crack_speed") is None
-            else (f", mean {s['mean_crack_speed']:.0f} +- {s['mean_crack_speed_error']:.0f}")
-        )
-        print(
-            f"  crack speed: max {s['max_crack_speed']:.0f} +- {s['max_crack_speed_error']:.0f} m/s{mean} "
-            f"(fits over {s['crack_speed_window'] * 1e6:.2g} us; Rayleigh speed {s['rayleigh_speed']:.0f} m/s)"
-        )
-    jumps = s.get("coalescence") or []
-    if jumps:
-        big = max(jumps, key=lambda ev: ev["length"])
-        print(
-            f"  coalescence: {len(jumps)} jump(s) of the crack tip (damage ahead linking up, not a speed); "
-            f"largest {big['length'] * 1e3:.2f} mm at {big['time'] * 1e6:.2f} us"
-        )
-
-
-def default_out(name: str, suffix: str = "") -> Path:
-    """``runs/NAME``: the run directory when no ``--out`` is given; NAME must be a plain name."""
-    from icepd.case import CaseError
-
-    if not name or name in (".", "..") or any(c in name for c in "/\\\0"):
-        raise CaseError(
-            f"name: {name!r} cannot name the run directory runs/NAME (no /, \\ or ..); "
-            "choose another name or give --out"
-        )
-    return Path("runs") / f"{name}{suffix}"
-
-
-def check_figure_path(path: Path, flag: str) -> None:
-    """:class:`CaseError` unless a figure can be written to ``path`` (format, folder)."""
-    from matplotlib.backend_bases import FigureCanvasBase
-
-    from icepd.case import CaseError
-
-    formats = FigureCanvasBase.get_supported_filetypes()
-    if path.suffix.lstrip(".").lower() not in formats:
-        raise CaseError(
-            f"{flag} {path}: unknown figure format {path.suffix or '(none)'!r}; "
-            f"use one of {', '.join('.' + f for f in sorted(formats))}"
-        )
-    if path.is_dir():
-        raise CaseError(f"{flag} {path}: is a directory; give a file name, e.g. setup.png")
-    if not path.absolute().parent.is_dir():
-        raise CaseError(f"{flag} {path}: the folder {path.absolute().parent} does not exist")
-
-
-def check_out_dir(out: Path, overwrite: bool, flag: str = "--out") -> None:
-    """:class:`CaseError` unless a run can write the directory ``out``: an existing,
-    non-empty ``out`` needs ``overwrite`` (it is then replaced only once the new
-    one is complete); a file in the way or an unwritable parent is refused."""
-    import os
-
-    from icepd.case import CaseError
-
-    out = Path(out)
-    if out.exists() or out.is_symlink():
-        if not out.is_dir():
-            raise CaseError(f"{flag} {out}: exists and is not a directory; choose another {flag}")
-        if any(out.iterdir()):
-            ours = any((out / name).is_file() for name in OUTPUT_MARKERS)
-            if not ours:  # never replace a directory icepd did not write, even with --overwrite
-                raise CaseError(
-                    f"{flag} {out}: exists and is not an icepd output directory (no "
-                    f"{', '.join(OUTPUT_MARKERS)}); choose another {flag}"
-                )
-            if not overwrite:
-                raise CaseError(
-                    f"{flag} {out}: exists (an earlier run's results); give --overwrite to "
-                    f"replace it, or choose another {flag}"
-                )
-    parent = out.absolute().parent
-    while not parent.exists():
-        parent = parent.parent
-    if not parent.is_dir():
-        raise CaseError(f"{flag} {out}: {parent} is a file, not a directory")
-    if not os.access(parent, os.W_OK | os.X_OK):
-        raise CaseError(f"{flag} {out}: cannot write in {parent} (permission denied)")
-
-
-def _refuse_stopped_run(out: Path, overwrite: bool) -> None:
-    """A fresh run into ``out`` whose stopped run has a checkpoint: refused unless ``overwrite``
-    (then the checkpoint is dropped)."""
-    from icepd.case import CaseError
-    from icepd.solvers import checkpoint
-
-    if not checkpoint.has_checkpoint(out):
-        return
-    if overwrite:
-        checkpoint.discard(out)
-        return
-    try:
-        where = f" (checkpoint after step {checkpoint.read_meta(checkpoint.checkpoint_path(out))['step']})"
-    except (OSError, ValueError, KeyError):
-        where = ""
-    raise CaseError(
-        f"--out {out}: a stopped run of this directory can be continued{where}: "
-        f"icepd run --resume {out}; to start over instead, give --overwrite (or remove "
-        f"{checkpoint.checkpoint_dir(out)})"
-    )
 
 
 def cmd_info(args) -> int:
     from icepd.driver.runner import info
+    from icepd.figures.draw import check_figure_path
     from icepd.model import build_model
 
     case = _load(args)
@@ -371,6 +242,7 @@ def cmd_plot(args) -> int:
 
 
 def cmd_validate(args) -> int:
+    from icepd.output.run_dir import check_out_dir, default_out
     from icepd.studies.validate import validate
 
     case = _load(args)
@@ -501,38 +373,3 @@ def console() -> None:
 
 if __name__ == "__main__":
     console()
-
-
-def report_lines(s: dict) -> list[str]:
-    """The command line's lines for a quasi-static summary ``s``."""
-    lines = [
-        f"{s['steps_done']} of {s['load_steps']} load steps to {s['final_displacement']:.4g} m on "
-        f"'{s['control_condition']}' ({s['control_component']}); {s['solves']} solves "
-        f"({s['solves_per_step']:.1f} per step), {s['cg_iterations']} CG iterations, "
-        f"{s['factorisations']} factorisations"
-    ]
-    if s["peak_force"] is not None:
-        lines.append(
-            f"peak force {s['peak_force']:.5g} N at {s['displacement_at_peak']:.4g} m; "
-            f"fracture work {s['fracture_work']:.4g} J"
-        )
-    if s.get("strength") is not None:
-        lines.append(f"strength ({s['strength_measure'].replace('_', ' ')}): {s['strength'] / 1e6:.4g} MPa")
-    lines.append(
-        f"{s['broken_bonds']} bonds broken (intergranular fraction "
-        + (f"{s['intergranular_fraction']:.3g})" if s["intergranular_fraction"] is not None else "-)")
-    )
-    if s["unstable_steps"]:
-        steps = ", ".join(str(v) for v in s["unstable_steps"][:10]) + (" ..." if len(s["unstable_steps"]) > 10 else "")
-        lines.append(
-            f"UNSTABLE crack growth (snap-back: bonds broke at a fixed displacement and the force "
-            f"dropped) in steps {steps}"
-        )
-    if s["complete_failure"]:
-        lines.append(
-            f"complete failure in step {s['failure_step']} (force below "
-            f"{100 * s.get('stop_force_fraction', 0.01):.3g}% of the peak)"
-        )
-    if s["stopped"]:
-        lines.append(f"STOPPED: {s['stopped']}")
-    return lines

@@ -122,3 +122,25 @@ def for_run(run_dir: str | Path, case, resume: bool = False) -> Checkpointer:
     return Checkpointer(
         path, every=s.checkpoint_every, seconds=s.checkpoint_seconds, meta=meta, state=state, run_dir=run_dir
     )
+
+
+def refuse_stopped_run(out: Path, overwrite: bool) -> None:
+    """A fresh run into ``out`` whose stopped run has a checkpoint: refused unless ``overwrite``
+    (then the checkpoint is dropped)."""
+    from icepd.case import CaseError
+    from icepd.solvers import checkpoint
+
+    if not checkpoint.has_checkpoint(out):
+        return
+    if overwrite:
+        checkpoint.discard(out)
+        return
+    try:
+        where = f" (checkpoint after step {checkpoint.read_meta(checkpoint.checkpoint_path(out))['step']})"
+    except (OSError, ValueError, KeyError):
+        where = ""
+    raise CaseError(
+        f"--out {out}: a stopped run of this directory can be continued{where}: "
+        f"icepd run --resume {out}; to start over instead, give --overwrite (or remove "
+        f"{checkpoint.checkpoint_dir(out)})"
+    )

@@ -6,6 +6,8 @@ drawing works from plain arrays (a run's ``result.h5`` is enough).
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
 
@@ -98,3 +100,21 @@ def _legend_or_note(ax, note: str) -> None:
         ax.legend()
     else:
         ax.text(0.5, 0.5, note, transform=ax.transAxes, ha="center", va="center", color="0.4")
+
+
+def check_figure_path(path: Path, flag: str) -> None:
+    """:class:`CaseError` unless a figure can be written to ``path`` (format, folder)."""
+    from matplotlib.backend_bases import FigureCanvasBase
+
+    from icepd.case import CaseError
+
+    formats = FigureCanvasBase.get_supported_filetypes()
+    if path.suffix.lstrip(".").lower() not in formats:
+        raise CaseError(
+            f"{flag} {path}: unknown figure format {path.suffix or '(none)'!r}; "
+            f"use one of {', '.join('.' + f for f in sorted(formats))}"
+        )
+    if path.is_dir():
+        raise CaseError(f"{flag} {path}: is a directory; give a file name, e.g. setup.png")
+    if not path.absolute().parent.is_dir():
+        raise CaseError(f"{flag} {path}: the folder {path.absolute().parent} does not exist")

@@ -2,6 +2,11 @@
 
 No boundary conditions, no I/O, no dataclasses: arrays in, arrays out.
 
+(One module of ~560 lines on purpose: the pair pass, the gather pass and the
+inline helpers they share compile into one loop each, and its float32 /
+float64 and linear / nonlinear variants are chosen here; read together they
+show the whole hot path.  ``jit.KERNEL_SOURCES`` keys the cache by this file.)
+
 For node ``i = (iy, ix)`` and stencil offset ``k`` the neighbour is
 ``j = (iy + dj[k], ix + di[k])``, the reference bond ``xi = (di, dj) dx``
 and the relative displacement ``eta = u_j - u_i``.  With ``c = c_table[code]``
@@ -152,7 +157,6 @@ def _flush_impl(d):
 @overload(_tally)
 def _tally_impl(zero, brk, flag, iy, t):
     if _is_single(zero):
-
         def tally32(zero, brk, flag, iy, t):
             flag[iy, t] = brk
             return 0
@@ -164,7 +168,6 @@ def _tally_impl(zero, brk, flag, iy, t):
 @overload(_tally_total)
 def _tally_total_impl(zero, flag, iy, n):
     if _is_single(zero):
-
         def total32(zero, flag, iy, n):
             cnt = 0
             for t in range(n):
@@ -265,29 +268,8 @@ def _eval_bond(bond, c, oc, ux, uy, iy, ix, jy, jx):
 
 
 @njit(inline="always", boundscheck=False)
-def _pair_row(
-    iy,
-    k,
-    bond,
-    ux,
-    uy,
-    code,
-    c_table,
-    s0_table,
-    off_di,
-    off_dj,
-    xi_x,
-    xi_y,
-    xi_len,
-    weight_volume,
-    want_energy,
-    fx,
-    fy,
-    escr,
-    tx,
-    ty,
-    flag,
-):
+def _pair_row(iy, k, bond, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len,
+              weight_volume, want_energy, fx, fy, escr, tx, ty, flag):
     """Bond pairs (iy, ix) -> (iy + dj, ix + di) of one half-stencil offset, bond law ``bond``.
 
     Adds the pair force to both ends, the pair energy to ``escr[iy]``;
@@ -356,34 +338,9 @@ def _pair_break(iy, k, kk, bond, ux, uy, code, c_table, s0_table, off_di, off_dj
 
 
 @njit(inline="always", boundscheck=False)
-def _pair_block_law(
-    b,
-    first_phase,
-    bond,
-    ux,
-    uy,
-    code,
-    c_table,
-    s0_table,
-    off_di,
-    off_dj,
-    xi_x,
-    xi_y,
-    xi_len,
-    weight_volume,
-    half,
-    opposite,
-    want_energy,
-    fx,
-    fy,
-    escr,
-    tx,
-    ty,
-    flag,
-    row_energy,
-    row_broken_energy,
-    row_broken_count,
-):
+def _pair_block_law(b, first_phase, bond, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len,
+                    weight_volume, half, opposite, want_energy, fx, fy, escr, tx, ty, flag, row_energy,
+                    row_broken_energy, row_broken_count):
     """Rows ``b * BLOCK ...`` of :func:`pair_forces`, bond law ``bond``."""
     ny = ux.shape[0]
     nx = ux.shape[1]
@@ -403,48 +360,12 @@ def _pair_block_law(
         broken_energy = 0.0
         for h in range(half.shape[0]):
             k = half[h]
-            cnt = _pair_row(
-                iy,
-                k,
-                bond,
-                ux,
-                uy,
-                code,
-                c_table,
-                s0_table,
-                off_di,
-                off_dj,
-                xi_x,
-                xi_y,
-                xi_len,
-                weight_volume,
-                want_energy,
-                fx,
-                fy,
-                escr,
-                tx,
-                ty,
-                flag,
-            )
+            cnt = _pair_row(iy, k, bond, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len,
+                            weight_volume, want_energy, fx, fy, escr, tx, ty, flag)
             if cnt > 0:
                 broken += 2 * cnt
-                broken_energy += _pair_break(
-                    iy,
-                    k,
-                    opposite[k],
-                    bond,
-                    ux,
-                    uy,
-                    code,
-                    c_table,
-                    s0_table,
-                    off_di,
-                    off_dj,
-                    xi_x,
-                    xi_y,
-                    xi_len,
-                    weight_volume,
-                )
+                broken_energy += _pair_break(iy, k, opposite[k], bond, ux, uy, code, c_table, s0_table, off_di,
+                                             off_dj, xi_x, xi_y, xi_len, weight_volume)
         _row_totals(iy, want_energy, escr, broken_energy, broken, row_energy, row_broken_energy, row_broken_count)
 
 
@@ -452,61 +373,12 @@ def _block_for(bond):
     """:func:`_pair_block_law` for one bond law, as a :func:`~icepd.kernels.jit.loop_body` (compiled once)."""
 
     @loop_body()
-    def pair_block(
-        b,
-        first_phase,
-        ux,
-        uy,
-        code,
-        c_table,
-        s0_table,
-        off_di,
-        off_dj,
-        xi_x,
-        xi_y,
-        xi_len,
-        weight_volume,
-        half,
-        opposite,
-        want_energy,
-        fx,
-        fy,
-        escr,
-        tx,
-        ty,
-        flag,
-        row_energy,
-        row_broken_energy,
-        row_broken_count,
-    ):
-        _pair_block_law(
-            b,
-            first_phase,
-            bond,
-            ux,
-            uy,
-            code,
-            c_table,
-            s0_table,
-            off_di,
-            off_dj,
-            xi_x,
-            xi_y,
-            xi_len,
-            weight_volume,
-            half,
-            opposite,
-            want_energy,
-            fx,
-            fy,
-            escr,
-            tx,
-            ty,
-            flag,
-            row_energy,
-            row_broken_energy,
-            row_broken_count,
-        )
+    def pair_block(b, first_phase, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len,
+                   weight_volume, half, opposite, want_energy, fx, fy, escr, tx, ty, flag, row_energy,
+                   row_broken_energy, row_broken_count):
+        _pair_block_law(b, first_phase, bond, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len,
+                        weight_volume, half, opposite, want_energy, fx, fy, escr, tx, ty, flag, row_energy,
+                        row_broken_energy, row_broken_count)
 
     return pair_block
 
@@ -527,90 +399,20 @@ def _pair_sweep(linear: bool):
     """
 
     @kernel(parallel=True, boundscheck=False)
-    def pair_sweep(
-        ux,
-        uy,
-        code,
-        c_table,
-        s0_table,
-        off_di,
-        off_dj,
-        xi_x,
-        xi_y,
-        xi_len,
-        weight_volume,
-        half,
-        opposite,
-        want_energy,
-        fx,
-        fy,
-        escr,
-        tx,
-        ty,
-        flag,
-        row_energy,
-        row_broken_energy,
-        row_broken_count,
-    ):
+    def pair_sweep(ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len, weight_volume, half,
+                   opposite, want_energy, fx, fy, escr, tx, ty, flag, row_energy, row_broken_energy,
+                   row_broken_count):
         nblocks = (ux.shape[0] + BLOCK - 1) // BLOCK
         for phase in range(2):  # even blocks, then odd blocks
             for p in prange((nblocks + 1 - phase) // 2):
                 if linear:
-                    pair_block_linear(
-                        2 * p + phase,
-                        phase == 0,
-                        ux,
-                        uy,
-                        code,
-                        c_table,
-                        s0_table,
-                        off_di,
-                        off_dj,
-                        xi_x,
-                        xi_y,
-                        xi_len,
-                        weight_volume,
-                        half,
-                        opposite,
-                        want_energy,
-                        fx,
-                        fy,
-                        escr,
-                        tx,
-                        ty,
-                        flag,
-                        row_energy,
-                        row_broken_energy,
-                        row_broken_count,
-                    )
+                    pair_block_linear(2 * p + phase, phase == 0, ux, uy, code, c_table, s0_table, off_di, off_dj,
+                                      xi_x, xi_y, xi_len, weight_volume, half, opposite, want_energy, fx, fy, escr,
+                                      tx, ty, flag, row_energy, row_broken_energy, row_broken_count)
                 else:
-                    pair_block_nonlinear(
-                        2 * p + phase,
-                        phase == 0,
-                        ux,
-                        uy,
-                        code,
-                        c_table,
-                        s0_table,
-                        off_di,
-                        off_dj,
-                        xi_x,
-                        xi_y,
-                        xi_len,
-                        weight_volume,
-                        half,
-                        opposite,
-                        want_energy,
-                        fx,
-                        fy,
-                        escr,
-                        tx,
-                        ty,
-                        flag,
-                        row_energy,
-                        row_broken_energy,
-                        row_broken_count,
-                    )
+                    pair_block_nonlinear(2 * p + phase, phase == 0, ux, uy, code, c_table, s0_table, off_di,
+                                         off_dj, xi_x, xi_y, xi_len, weight_volume, half, opposite, want_energy, fx,
+                                         fy, escr, tx, ty, flag, row_energy, row_broken_energy, row_broken_count)
 
     return pair_sweep
 
@@ -619,32 +421,8 @@ def _pair_sweep(linear: bool):
 PAIR_SWEEPS = {False: _pair_sweep(False), True: _pair_sweep(True)}
 
 
-def pair_forces(
-    ux,
-    uy,
-    code,
-    c_table,
-    s0_table,
-    off_di,
-    off_dj,
-    xi_x,
-    xi_y,
-    xi_len,
-    weight_volume,
-    half,
-    opposite,
-    linear,
-    want_energy,
-    fx,
-    fy,
-    escr,
-    tx,
-    ty,
-    flag,
-    row_energy,
-    row_broken_energy,
-    row_broken_count,
-):
+def pair_forces(ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len, weight_volume, half, opposite,
+                linear, want_energy, fx, fy, escr, tx, ty, flag, row_energy, row_broken_energy, row_broken_count):
     """Internal force density of every node, each bond pair computed once; break overstretched bonds.
 
     Arguments as :func:`gather_forces`, plus
@@ -666,31 +444,9 @@ def pair_forces(
     Each combination of precision, ``linear`` and breaking (``s0_table`` None
     or not) is compiled on its first use only (:data:`PAIR_SWEEPS`).
     """
-    PAIR_SWEEPS[bool(linear)](
-        ux,
-        uy,
-        code,
-        c_table,
-        s0_table,
-        off_di,
-        off_dj,
-        xi_x,
-        xi_y,
-        xi_len,
-        weight_volume,
-        half,
-        opposite,
-        want_energy,
-        fx,
-        fy,
-        escr,
-        tx,
-        ty,
-        flag,
-        row_energy,
-        row_broken_energy,
-        row_broken_count,
-    )
+    PAIR_SWEEPS[bool(linear)](ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len, weight_volume,
+                              half, opposite, want_energy, fx, fy, escr, tx, ty, flag, row_energy, row_broken_energy,
+                              row_broken_count)
 
 
 # ---------------------------------------------------------------------------
@@ -698,28 +454,8 @@ def pair_forces(
 
 
 @njit(inline="always", boundscheck=False)
-def _gather_row(
-    iy,
-    ux,
-    uy,
-    code,
-    c_table,
-    s0_table,
-    off_di,
-    off_dj,
-    xi_x,
-    xi_y,
-    xi_len,
-    weight_volume,
-    linear,
-    want_energy,
-    fx,
-    fy,
-    escr,
-    row_energy,
-    row_broken_energy,
-    row_broken_count,
-):
+def _gather_row(iy, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len, weight_volume, linear,
+                want_energy, fx, fy, escr, row_energy, row_broken_energy, row_broken_count):
     n_off = code.shape[0]
     ny = ux.shape[0]
     nx = ux.shape[1]
@@ -794,27 +530,8 @@ def _gather_row(
 
 
 @kernel(parallel=True, boundscheck=False)
-def gather_forces(
-    ux,
-    uy,
-    code,
-    c_table,
-    s0_table,
-    off_di,
-    off_dj,
-    xi_x,
-    xi_y,
-    xi_len,
-    weight_volume,
-    linear,
-    want_energy,
-    fx,
-    fy,
-    escr,
-    row_energy,
-    row_broken_energy,
-    row_broken_count,
-):
+def gather_forces(ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len, weight_volume, linear,
+                  want_energy, fx, fy, escr, row_energy, row_broken_energy, row_broken_count):
     """Gather the internal force density of every node and break overstretched bonds.
 
     Arguments (shapes; K offsets, grid (NY, NX)):
@@ -832,72 +549,17 @@ def gather_forces(
         row_broken_count: (NY,) output, directed bonds broken in this call
     """
     for iy in prange(ux.shape[0]):
-        _gather_row(
-            iy,
-            ux,
-            uy,
-            code,
-            c_table,
-            s0_table,
-            off_di,
-            off_dj,
-            xi_x,
-            xi_y,
-            xi_len,
-            weight_volume,
-            linear,
-            want_energy,
-            fx,
-            fy,
-            escr,
-            row_energy,
-            row_broken_energy,
-            row_broken_count,
-        )
+        _gather_row(iy, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len, weight_volume, linear,
+                    want_energy, fx, fy, escr, row_energy, row_broken_energy, row_broken_count)
 
 
-def bond_forces(
-    ux,
-    uy,
-    code,
-    c_table,
-    s0_table,
-    off_di,
-    off_dj,
-    xi_x,
-    xi_y,
-    xi_len,
-    weight_volume,
-    linear,
-    fx,
-    fy,
-    row_energy,
-    row_broken_energy,
-    row_broken_count,
-):
+
+def bond_forces(ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len, weight_volume, linear,
+                fx, fy, row_energy, row_broken_energy, row_broken_count):
     """The original kernel interface: :func:`gather_forces` with energies (allocates its scratch).
 
     Same arguments as :func:`gather_forces` without ``want_energy`` and ``escr``.
     """
     escr = np.empty(fx.shape)
-    gather_forces(
-        ux,
-        uy,
-        code,
-        c_table,
-        s0_table,
-        off_di,
-        off_dj,
-        xi_x,
-        xi_y,
-        xi_len,
-        weight_volume,
-        bool(linear),
-        True,
-        fx,
-        fy,
-        escr,
-        row_energy,
-        row_broken_energy,
-        row_broken_count,
-    )
+    gather_forces(ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len, weight_volume, bool(linear),
+                  True, fx, fy, escr, row_energy, row_broken_energy, row_broken_count)

@@ -173,9 +173,8 @@ def first_seen_classes(c, s0, kind, alive, out):
     room = 4096
     while True:
         cs, ss, ks = np.empty(room), np.empty(room), np.empty(room, dtype=np.int64)
-        n = _first_seen(
-            c, s0, kind, alive, out, cs, ss, ks, np.zeros(2 * room, dtype=np.int64), bits, bits.view(np.uint64)
-        )
+        n = _first_seen(c, s0, kind, alive, out, cs, ss, ks, np.zeros(2 * room, dtype=np.int64), bits,
+                        bits.view(np.uint64))
         if n >= 0:
             return cs[:n].copy(), ss[:n].copy(), ks[:n].copy()
         room *= 16

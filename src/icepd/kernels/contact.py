@@ -84,32 +84,8 @@ def polygon_distance(px, py, verts, normals):
 
 
 @njit(parallel=False, cache=True, boundscheck=False)
-def contact_forces(
-    ux,
-    uy,
-    vx,
-    vy,
-    active,
-    x_first,
-    y_first,
-    dx,
-    kind,
-    circle,
-    verts,
-    normals,
-    box,
-    distance,
-    stiffness,
-    mu,
-    body_vx,
-    body_vy,
-    stick,
-    tx,
-    ty,
-    fx,
-    fy,
-    rows,
-):
+def contact_forces(ux, uy, vx, vy, active, x_first, y_first, dx, kind, circle, verts, normals, box, distance,
+                   stiffness, mu, body_vx, body_vy, stick, tx, ty, fx, fy, rows):
     """Add the contact force densities of one body to ``fx, fy`` (NY, NX); return totals.
 
     ``kind`` 0: circle ``circle = (cx, cy, r)``; 1: polygon ``verts``,

@@ -53,7 +53,7 @@ class ThreadTuner:
         self.window, self.recheck, self.margin = int(window), int(recheck), float(margin)
         self.threads = self.candidates[0]
         self.counts: dict[int, int] = {}
-        self._plan: list[int] = []  # thread count of each coming timed iteration
+        self._plan: list[int] = []      # thread count of each coming timed iteration
         self._samples: dict[int, list[float]] = {}
         self._until_probe = 0
         self._backoff = 8 * self.window  # iterations to the next probe after choosing fewer threads
@@ -117,17 +117,7 @@ def numba_threads(n: int):
 
 def all_kernels() -> tuple:
     """Every cached dispatcher (for the cache check)."""
-    return (
-        *bond_force.PAIR_SWEEPS.values(),
-        bond_force.gather_forces,
-        integrate.kick_drift,
-        integrate.masked_square_sum,
-        integrate.sparse_dot,
-        integrate._row_totals,
-        integrate.adr_measure,
-        integrate.adr_update,
-        bond_state.damage_field,
-        bond_state._first_seen,
-        bond_state.broken_census,
-        *adr_fused.ADR_SWEEPS.values(),
-    )
+    return (*bond_force.PAIR_SWEEPS.values(), bond_force.gather_forces, integrate.kick_drift,
+            integrate.masked_square_sum, integrate.sparse_dot, integrate._row_totals, integrate.adr_measure,
+            integrate.adr_update, bond_state.damage_field, bond_state._first_seen,
+            bond_state.broken_census, *adr_fused.ADR_SWEEPS.values())

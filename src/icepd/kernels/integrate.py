@@ -61,6 +61,7 @@ def kick_drift(u, v, f, body, free, has_body, inv_rho, hdt, dt, kicks, drift, u_
         kick_drift_row(np.int64(iy), u, v, f, body, free, has_body, inv_rho, hdt, dt, kicks, drift, u_single, single)
 
 
+
 @loop_body(fastmath=_SUM_MATH)
 def square_row(iy, v, free, row_sum):
     s = 0.0
@@ -87,6 +88,7 @@ def masked_square_sum(v, free, row_sum):
     for iy in range(ny):
         total += row_sum[iy]
     return total
+
 
 
 @kernel(boundscheck=False)

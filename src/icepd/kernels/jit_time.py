@@ -57,8 +57,8 @@ class _Intervals:
         return total, count
 
 
-_LOCK = _Intervals()  # compiling or loading from cache
-_COMPILE = _Intervals()  # compiling from source
+_LOCK = _Intervals()      # compiling or loading from cache
+_COMPILE = _Intervals()   # compiling from source
 _installed = False
 
 
@@ -70,7 +70,6 @@ def start_recording() -> None:
     from numba.core import event
 
     for kind, target in (("numba:compiler_lock", _LOCK), ("numba:compile", _COMPILE)):
-
         class _Forward(event.Listener):
             def on_start(self, ev, target=target):
                 target.on_start(ev)

@@ -9,25 +9,8 @@ from __future__ import annotations
 import numpy as np
 
 
-def bond_forces_numpy(
-    ux,
-    uy,
-    code,
-    c_table,
-    s0_table,
-    off_di,
-    off_dj,
-    xi_x,
-    xi_y,
-    xi_len,
-    weight_volume,
-    linear,
-    fx,
-    fy,
-    row_energy,
-    row_broken_energy,
-    row_broken_count,
-):
+def bond_forces_numpy(ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len, weight_volume, linear,
+                      fx, fy, row_energy, row_broken_energy, row_broken_count):
     """NumPy twin of the numba kernel; see its docstring for the arguments."""
     ny, nx = ux.shape
     fx[...] = 0.0

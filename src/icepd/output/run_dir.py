@@ -194,3 +194,51 @@ def read_snapshots(h5file) -> list[dict]:
         g = h5file["snapshots"][name]
         out.append({"step": int(name.rsplit("_", 1)[1]), "time": float(g.attrs["time"]), "damage": g["damage"][()]})
     return out
+
+
+OUTPUT_MARKERS = ("summary.json", "result.h5", "case.toml", "validation.json")  # files icepd writes
+
+
+def default_out(name: str, suffix: str = "") -> Path:
+    """``runs/NAME``: the run directory when no ``--out`` is given; NAME must be a plain name."""
+    from icepd.case import CaseError
+
+    if not name or name in (".", "..") or any(c in name for c in "/\\\0"):
+        raise CaseError(
+            f"name: {name!r} cannot name the run directory runs/NAME (no /, \\ or ..); "
+            "choose another name or give --out"
+        )
+    return Path("runs") / f"{name}{suffix}"
+
+
+def check_out_dir(out: Path, overwrite: bool, flag: str = "--out") -> None:
+    """:class:`CaseError` unless a run can write the directory ``out``: an existing,
+    non-empty ``out`` needs ``overwrite`` (it is then replaced only once the new
+    one is complete); a file in the way or an unwritable parent is refused."""
+    import os
+
+    from icepd.case import CaseError
+
+    out = Path(out)
+    if out.exists() or out.is_symlink():
+        if not out.is_dir():
+            raise CaseError(f"{flag} {out}: exists and is not a directory; choose another {flag}")
+        if any(out.iterdir()):
+            ours = any((out / name).is_file() for name in OUTPUT_MARKERS)
+            if not ours:  # never replace a directory icepd did not write, even with --overwrite
+                raise CaseError(
+                    f"{flag} {out}: exists and is not an icepd output directory (no "
+                    f"{', '.join(OUTPUT_MARKERS)}); choose another {flag}"
+                )
+            if not overwrite:
+                raise CaseError(
+                    f"{flag} {out}: exists (an earlier run's results); give --overwrite to "
+                    f"replace it, or choose another {flag}"
+                )
+    parent = out.absolute().parent
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir():
+        raise CaseError(f"{flag} {out}: {parent} is a file, not a directory")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise CaseError(f"{flag} {out}: cannot write in {parent} (permission denied)")
