@@ -41,7 +41,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 
-from icepd.studies import bench  # noqa: E402
+from icepd.studies import bench, bench_setup  # noqa: E402
 
 
 def scaling_table(recs) -> str:
@@ -75,7 +75,7 @@ def precision_study(n: int, steps: int) -> dict | None:
 
     if "precision" not in inspect.signature(solve_dynamic).parameters or "float32" not in forces.PRECISIONS:
         return None
-    case, model, _ = bench.build(n)
+    case, model, _ = bench_setup.build(n)
     dt = case.solver.dt
     real = model.lattice.real
     out = {"n": n, "steps": steps, "bonds": model.bonds.directed_count}
@@ -89,9 +89,9 @@ def precision_study(n: int, steps: int) -> dict | None:
         if kernel == "gather":
             forces.codes_symmetric = lambda code, stencil: False  # force the gather kernel
         try:
-            bench.time_dynamic(model, dt, 3, 1, precision=prec)
-            step_s, _ = bench.time_dynamic(model, dt, 100, 3, precision=prec)
-            bench.reset_bonds(model)
+            bench_setup.time_dynamic(model, dt, 3, 1, precision=prec)
+            step_s, _ = bench_setup.time_dynamic(model, dt, 100, 3, precision=prec)
+            bench_setup.reset_bonds(model)
             res = solve_dynamic(model, dt=dt, steps=steps, breaking=True, history_every=25, quiet=True, precision=prec)
         finally:
             forces.codes_symmetric = symmetric
@@ -101,7 +101,7 @@ def precision_study(n: int, steps: int) -> dict | None:
             "broken": int(res.history["broken_bonds"][-1]),
             "ms_per_step": step_s * 1e3,
         }
-        bench.reset_bonds(model)
+        bench_setup.reset_bonds(model)
     ref = runs["float64"]
     u_scale = float(np.abs(ref["u"]).max())
     u_rms = float(np.sqrt(np.mean(ref["u"] ** 2)))
@@ -139,14 +139,14 @@ def rate_during_fracture(n: int, steps: int = 2500, every: int = 100) -> dict:
 
     from icepd.solvers import solve_dynamic
 
-    case, model, _ = bench.build(n)
-    bench.time_dynamic(model, case.solver.dt, 3, 1)
-    bench.reset_bonds(model)
+    case, model, _ = bench_setup.build(n)
+    bench_setup.time_dynamic(model, case.solver.dt, 3, 1)
+    bench_setup.reset_bonds(model)
     stamp = lambda model, state: {"wall": time.perf_counter()}  # noqa: E731
     res = solve_dynamic(
         model, dt=case.solver.dt, steps=steps, breaking=True, history_every=every, quiet=True, observers=[stamp]
     )
-    bench.reset_bonds(model)
+    bench_setup.reset_bonds(model)
     h = res.history
     wall, broken, step = np.diff(h["wall"]), np.diff(h["broken_bonds"]), np.diff(h["step"])
     rate = model.bonds.directed_count * step / wall

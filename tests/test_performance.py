@@ -401,7 +401,7 @@ def test_float32_solvers_track_float64(linear):
 def test_fused_adr_sweep_equals_separate_passes(linear, monkeypatch):
     """One sweep per ADR iteration (update, forces, measure) gives the separate passes' result bit for bit."""
     import icepd.solvers.adr as adr
-    from icepd.studies.bench import with_traction
+    from icepd.studies.bench_setup import with_traction
 
     loaded = with_traction(fracture_model(30))
     runs = []

@@ -284,7 +284,7 @@ def cmd_bench(args) -> int:
     from icepd.studies.bench import main as bench_main
 
     if args.quasistatic:
-        from icepd.studies.bench import quasistatic_main
+        from icepd.studies.bench_cases import quasistatic_main
 
         return quasistatic_main(quick=args.quick, as_json=args.json, sizes=args.sizes, cascade=args.cascade)
     return bench_main(quick=args.quick, as_json=args.json, sizes=args.sizes)
