@@ -9,7 +9,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from icepd.solvers.checkpoint import Checkpointer, checkpoint_path, load, read_meta
+from icepd.solvers.checkpoint import Checkpointer, checkpoint_path
+from icepd.solvers.checkpoint_file import load, read_meta
 
 #: the case keys a resumed run may change
 RESUME_MAY_CHANGE = ("solver.checkpoint_every", "solver.checkpoint_seconds")
