@@ -2,26 +2,21 @@
 
 from __future__ import annotations
 
-import contextlib
 import time
 from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 
-from icepd.analysis.metrics import energy_balance_error, fracture_measures
 from icepd.case import Case, CaseError
 from icepd.driver.background import figure_writer
-from icepd.driver.resume import for_run
-from icepd.driver.solve import dynamic_solver_options
-from icepd.driver.solve import run_case as run_quasistatic
+from icepd.driver.solve import SOLVE
 from icepd.driver.warm_up import finish_warm_up
 from icepd.kernels.jit_time import jit_seconds, start_recording
 from icepd.model import Model, build_model
 from icepd.model.bonds import damage
 from icepd.output.result import Result, node_arrays
-from icepd.solvers import checkpoint, solve_dynamic, solve_static
-from icepd.solvers.explicit import check_time_step
+from icepd.solvers import checkpoint
 
 
 def info(case: Case, model: Model | None = None) -> dict:
@@ -119,86 +114,64 @@ def run(
     s = case.solver
     # a cold cache: the force kernel compiles here while the background process compiles the rest
     waited_for_compile = finish_warm_up(case, model, background)
-    linear = s.kinematics == "linear"
+    if resume and (s.kind != "dynamic" or out is None):
+        raise CaseError("resume: only dynamic runs with a run directory (out) have checkpoints")
+    solved = SOLVE[s.kind](case, model, quiet=quiet, observers=observers, out=out, resume=resume)
     summary: dict = {
         "name": case.name,
         "kind": s.kind,
         "nodes": model.nodes,
         "bonds": model.bonds.count,
         "kinematics": s.kinematics,
+        **solved.entries,
     }
-    ckpt = None
-    if resume and (s.kind != "dynamic" or out is None):
-        raise CaseError("resume: only dynamic runs with a run directory (out) have checkpoints")
-    if s.kind == "dynamic":
-        check_time_step(model, s.dt)
-        ckpt = for_run(out, case, resume=resume) if out is not None else None
-        options = dynamic_solver_options(case, model)
-        options["observers"] += list(observers)
-        with ckpt.signals() if ckpt is not None else contextlib.nullcontext():
-            res = solve_dynamic(model, **options, quiet=quiet, checkpoint=ckpt)
-        if ckpt is not None and ckpt.state is not None:
-            summary["resumed_from_step"] = ckpt.state.step
-        v, history, snapshots = res.v, res.history, res.snapshots
-        summary.update(
-            steps=s.steps, dt=s.dt, final_time=s.steps * s.dt, energy_balance_error=energy_balance_error(history)
-        )
-        summary.update(fracture_measures(model, history))
-        if model.contact is not None:
-            from icepd.analysis.contact import contact_measures
-
-            summary.update(contact_measures(model.contact, history, s.dt, s.history_every))
-    elif s.kind == "quasistatic":
-        res, measures = run_quasistatic(case, model, quiet=quiet)
-        v, history, snapshots = np.zeros_like(res.u), res.history, res.snapshots
-        summary.update(measures)
-    else:
-        res = solve_static(
-            model,
-            linear=linear,
-            tolerance=s.tolerance,
-            max_iterations=s.max_iterations,
-            check_every=s.check_every,
-            quiet=quiet,
-            precision=s.precision,
-        )
-        v, history, snapshots = np.zeros_like(res.u), res.history, []
-        summary.update(converged=res.converged, iterations=res.iterations, residual=res.residual, tolerance=s.tolerance)
     solve_end = time.perf_counter()
-    # the solver's loop began wall_seconds before it returned; compiles inside it are not solver work
-    in_solver = jit_seconds(solve_end - res.wall_seconds, solve_end)
-    work = max(res.wall_seconds - in_solver, 1e-12)
-    summary["solver_seconds"] = work
-    if getattr(res, "thread_steps", None):  # steps (iterations) run on each thread count
-        summary["thread_steps"] = {str(n): c for n, c in sorted(res.thread_steps.items())}
-    summary["bond_updates_per_second"] = res.bond_updates_per_second * res.wall_seconds / work
+    summary.update(timing_entries(solved.res, solve_end))
     summary["compile_seconds"] = built_before[1] + jit_seconds(t0, solve_end) + waited_for_compile
-    lat = model.lattice
-    iy, ix = np.nonzero(lat.exists)
-    grain = node_arrays(model, model.grain) if model.polycrystal is not None else None
-    if model.polycrystal is not None:
-        summary["grains"] = model.polycrystal.count
-    result = Result(
-        case=case,
-        model=model,
-        kind=s.kind,
-        x=node_arrays(model, np.stack(lat.coordinates)),
-        u=node_arrays(model, res.u),
-        v=node_arrays(model, v),
-        damage=node_arrays(model, damage(lat, model.bonds)),
-        region=node_arrays(model, lat.region).astype(np.int8),
-        grid_index=np.column_stack([iy, ix]).astype(np.int32),
-        grain=grain,
-        history=history,
-        summary=summary,
-        snapshots=snapshots,
-    )
+    result = make_result(case, model, solved, summary)
     summary["wall_seconds"] = built_before[0] + time.perf_counter() - t0
     if out is not None:
         from icepd.output.run_dir import write_run  # h5py and meshio: only a run that writes
 
         draw = figures and case.output.figures
         write_run(Path(out), result, figures=figure_writer(background) if draw else None)
-        if ckpt is not None:
+        if solved.checkpointer is not None:
             checkpoint.discard(out)
     return result
+
+
+def timing_entries(res, solve_end: float) -> dict:
+    """``solver_seconds`` (the solver's own work: its loop's wall time less the compiles inside it, s),
+    ``thread_steps`` (steps or iterations run on each thread count) and ``bond_updates_per_second``."""
+    # the solver's loop began wall_seconds before it returned; compiles inside it are not solver work
+    in_solver = jit_seconds(solve_end - res.wall_seconds, solve_end)
+    work = max(res.wall_seconds - in_solver, 1e-12)
+    out: dict = {"solver_seconds": work}
+    if getattr(res, "thread_steps", None):
+        out["thread_steps"] = {str(n): c for n, c in sorted(res.thread_steps.items())}
+    out["bond_updates_per_second"] = res.bond_updates_per_second * res.wall_seconds / work
+    return out
+
+
+def make_result(case: Case, model: Model, solved, summary: dict) -> Result:
+    """The :class:`Result` of a solve: node arrays (N, 2) / (N,) over the existing nodes, in SI units."""
+    lat = model.lattice
+    iy, ix = np.nonzero(lat.exists)
+    grain = node_arrays(model, model.grain) if model.polycrystal is not None else None
+    if model.polycrystal is not None:
+        summary["grains"] = model.polycrystal.count
+    return Result(
+        case=case,
+        model=model,
+        kind=case.solver.kind,
+        x=node_arrays(model, np.stack(lat.coordinates)),
+        u=node_arrays(model, solved.res.u),
+        v=node_arrays(model, solved.v),
+        damage=node_arrays(model, damage(lat, model.bonds)),
+        region=node_arrays(model, lat.region).astype(np.int8),
+        grid_index=np.column_stack([iy, ix]).astype(np.int32),
+        grain=grain,
+        history=solved.history,
+        summary=summary,
+        snapshots=solved.snapshots,
+    )

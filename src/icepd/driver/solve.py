@@ -1,20 +1,50 @@
-"""How the driver calls each solver for a case: the dynamic solver's options, the quasi-static run.
+"""How the driver calls each solver for a case: :data:`SOLVE` maps ``solver.kind`` to a function.
 
-The solvers (:mod:`icepd.solvers`) take plain arguments; this module reads
-them from the case and adds the observers and measures a run reports.
+The solvers (:mod:`icepd.solvers`) take plain arguments; these functions read
+them from the case, add the observers, the checkpoints and the measures a run
+reports, and hand back a :class:`Solved`.
 """
 
 from __future__ import annotations
 
+import contextlib
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
 from typing import TYPE_CHECKING
 
-from icepd.analysis.metrics import FractureObserver, fracture_measures
+import numpy as np
+
+from icepd.analysis.metrics import FractureObserver, energy_balance_error, fracture_measures
 from icepd.analysis.strength import strength_of
 from icepd.case import Case
+from icepd.driver.resume import for_run
 from icepd.model import Model
+from icepd.solvers import solve_dynamic, solve_static
+from icepd.solvers.checkpoint import Checkpointer
+from icepd.solvers.explicit import check_time_step
 
 if TYPE_CHECKING:  # the quasi-static solver (scipy.sparse) is imported by a quasi-static run only
     from icepd.solvers.quasistatic import QuasiStaticResult
+
+
+@dataclass
+class Solved:
+    """A solver's outcome as the driver uses it.
+
+    ``res``: the solver's result (``DynamicResult``, ``StaticResult`` or
+    ``QuasiStaticResult``: ``u`` (2, NY, NX) m, ``wall_seconds``,
+    ``bond_updates_per_second``); ``v`` (2, NY, NX) the final velocity (m/s;
+    zero for statics); ``entries`` the summary's solver entries, in order;
+    ``checkpointer`` the dynamic run's checkpoints (None without a run directory).
+    """
+
+    res: object
+    v: np.ndarray
+    history: dict
+    snapshots: list
+    entries: dict
+    checkpointer: Checkpointer | None = None
 
 
 def dynamic_solver_options(case: Case, model: Model) -> dict:
@@ -67,3 +97,56 @@ def run_case(case, model: Model, quiet: bool = True) -> tuple[QuasiStaticResult,
     measures = fracture_measures(model, res.history)
     summary.update({k: measures[k] for k in FRACTURE_KEYS})
     return res, summary
+
+
+def solve_dynamic_case(
+    case: Case, model: Model, *, quiet: bool, observers: Sequence = (), out: Path | None = None, resume: bool = False
+) -> Solved:
+    """Explicit dynamics with the fracture observer (and ``observers``), checkpoints beside ``out`` and
+    SIGTERM / SIGINT handled (:mod:`icepd.solvers.checkpoint`); energy balance, fracture and contact
+    measures."""
+    s = case.solver
+    check_time_step(model, s.dt)
+    ckpt = for_run(out, case, resume=resume) if out is not None else None
+    options = dynamic_solver_options(case, model)
+    options["observers"] += list(observers)
+    with ckpt.signals() if ckpt is not None else contextlib.nullcontext():
+        res = solve_dynamic(model, **options, quiet=quiet, checkpoint=ckpt)
+    entries: dict = {}
+    if ckpt is not None and ckpt.state is not None:
+        entries["resumed_from_step"] = ckpt.state.step
+    entries.update(
+        steps=s.steps, dt=s.dt, final_time=s.steps * s.dt, energy_balance_error=energy_balance_error(res.history)
+    )
+    entries.update(fracture_measures(model, res.history))
+    if model.contact is not None:
+        from icepd.analysis.contact import contact_measures
+
+        entries.update(contact_measures(model.contact, res.history, s.dt, s.history_every))
+    return Solved(res, res.v, res.history, res.snapshots, entries, ckpt)
+
+
+def solve_quasistatic_case(case: Case, model: Model, *, quiet: bool, **_) -> Solved:
+    """The event-driven quasi-static solve (:func:`run_case`)."""
+    res, entries = run_case(case, model, quiet=quiet)
+    return Solved(res, np.zeros_like(res.u), res.history, res.snapshots, entries)
+
+
+def solve_static_case(case: Case, model: Model, *, quiet: bool, **_) -> Solved:
+    """Adaptive dynamic relaxation to the static solution; converged, iterations, residual."""
+    s = case.solver
+    res = solve_static(
+        model,
+        linear=s.kinematics == "linear",
+        tolerance=s.tolerance,
+        max_iterations=s.max_iterations,
+        check_every=s.check_every,
+        quiet=quiet,
+        precision=s.precision,
+    )
+    entries = dict(converged=res.converged, iterations=res.iterations, residual=res.residual, tolerance=s.tolerance)
+    return Solved(res, np.zeros_like(res.u), res.history, [], entries)
+
+
+#: ``solver.kind`` -> the function that solves a case of that kind
+SOLVE = {"dynamic": solve_dynamic_case, "quasistatic": solve_quasistatic_case, "static": solve_static_case}
