@@ -6,6 +6,9 @@ unit; :mod:`icepd.case.checks` reads that metadata to validate a raw dict,
 and the documentation's case-file reference is generated from it.  Units
 are SI.  :class:`Case` is the validated whole; :data:`TABLES`,
 :data:`ARRAYS` and :data:`TOP_SCALARS` name the top-level keys.
+
+(About 420 lines: one dataclass per table, every field with its doc; the
+checks are in :mod:`icepd.case.checks`.)
 """
 
 from __future__ import annotations

@@ -4,6 +4,10 @@ Every bond gets a constant ``c`` (N/m^6), a critical stretch ``s0`` and a
 kind (:data:`KIND_NAMES`).  The distinct ``(c, s0, kind)`` triples form a
 small class table; the per-bond state is then one small integer per bond
 (``code``, 0 = no bond or broken), which is all the force kernel reads.
+
+(About 440 lines: the class table, the pre-crack cuts and the no-fail bonds
+share the per-offset stencil helpers at the top; apart they would import each
+other.)
 """
 
 from __future__ import annotations
