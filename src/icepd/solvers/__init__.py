@@ -6,7 +6,9 @@ displacement field and its histories (``DynamicResult``, ``StaticResult``, ``Qua
   contact (:mod:`~icepd.solvers.contact`), observers, checkpoints (:mod:`~icepd.solvers.checkpoint`);
 - :mod:`~icepd.solvers.adr`: adaptive dynamic relaxation for statics (Kilic & Madenci 2010);
 - :mod:`~icepd.solvers.quasistatic` with :mod:`~icepd.solvers.stiffness`: event-driven
-  quasi-static fracture on the sparse linear stiffness;
+  quasi-static fracture on the sparse linear stiffness (its set-up in
+  :mod:`~icepd.solvers.quasistatic_problem`, its state and bookkeeping in
+  :mod:`~icepd.solvers.quasistatic_state`);
 - :mod:`~icepd.solvers.progress`: the progress bar.
 
 The names are imported on first use (the kernels load numba).
