@@ -81,14 +81,17 @@ class VerletState:
     power: float = 0.0
     force_driven: np.ndarray | None = None
     row_scratch: np.ndarray = field(default=None)
+    v_flat: np.ndarray = field(init=False)  # v.reshape(-1)
+    force_flat: np.ndarray = field(init=False)  # field.force.reshape(-1)
+    inv_rho: float = field(init=False)  # 1 / density (m^3/kg)
+    hdt: float = field(init=False)  # dt / 2 (s)
 
-    @property
-    def v_flat(self) -> np.ndarray:
-        return self.v.reshape(-1)
-
-    @property
-    def force_flat(self) -> np.ndarray:
-        return self.field.force.reshape(-1)
+    def __post_init__(self):
+        # flat views and constants the node pass and the work sums use every step, made once
+        self.v_flat = self.v.reshape(-1)
+        self.force_flat = self.field.force.reshape(-1)
+        self.inv_rho = 1.0 / self.model.density
+        self.hdt = 0.5 * self.dt
 
     def checkpoint_arrays(self) -> dict:
         """The arrays a checkpoint holds (changed in place; the ramp's last force where ramped)."""
@@ -148,7 +151,6 @@ def set_up(
 
 
 def _kick_drift(st: VerletState, kicks: int, drift: bool) -> None:
-    m = st.model
     kick_drift(
         st.u,
         st.v,
@@ -156,8 +158,8 @@ def _kick_drift(st: VerletState, kicks: int, drift: bool) -> None:
         st.body,
         st.free_u8,
         st.has_body,
-        1.0 / m.density,
-        0.5 * st.dt,
+        st.inv_rho,
+        st.hdt,
         st.dt,
         kicks,
         drift,
