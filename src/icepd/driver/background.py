@@ -111,7 +111,9 @@ def _prepare() -> None:
     import matplotlib.pyplot  # noqa: F401
     import scipy.spatial  # noqa: F401  (grain boundaries of the damage figure)
 
-    from icepd.figures import run as plot  # noqa: F401
+    import icepd.figures.contact  # noqa: F401  (indenter runs)
+    import icepd.figures.run  # noqa: F401
+    import icepd.figures.strength  # noqa: F401  (quasi-static runs)
 
 
 def serve(jobs_in: BinaryIO, replies_out: BinaryIO, figures: bool = True) -> None:
