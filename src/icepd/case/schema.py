@@ -139,7 +139,9 @@ class SolverSpec:
     kinematics: str = _spec("nonlinear", kind=str, allowed=("linear", "nonlinear"))
     dt: float | None = _spec(None, kind=NUM, check=_positive, doc="time step (s); dynamic")
     steps: int | None = _spec(None, kind=int, check=lambda v: (v >= 1, "must be >= 1"))
-    breaking: bool | None = _spec(None, kind=bool, doc="bond breaking; default on for dynamic, off for static")
+    breaking: bool | None = _spec(
+        None, kind=bool, doc="bond breaking; default on for dynamic and quasistatic, off for static"
+    )
     tolerance: float = _spec(1e-6, kind=NUM, check=_positive, doc="static: ||F_int + b|| / ||b||")
     max_iterations: int = _spec(200000, kind=int, check=lambda v: (v >= 1, "must be >= 1"))
     check_every: int = _spec(20, kind=int, check=lambda v: (v >= 1, "must be >= 1"))
@@ -194,8 +196,9 @@ class SolverSpec:
         "global",
         kind=str,
         allowed=("global", "local"),
-        doc="quasistatic: re-equilibrate the rounds of a snap-back on the whole body or around "
-        "the broken bonds (faster; docs/strength.md)",
+        doc="quasistatic: how the rounds of a snap-back re-equilibrate: 'global', the whole body (an exact "
+        "equilibrium after every round); 'local', a window around the broken bonds, then a global check "
+        "(faster; docs/strength.md)",
     )
 
 
@@ -283,7 +286,12 @@ INDENTER_SHAPES = ("circle", "polygon", "flat")
 class IndenterSpec:
     """A rigid body pressed into the ice (docs/ice_loads.md); positions at t = 0."""
 
-    shape: str = _spec(kind=str, allowed=INDENTER_SHAPES)
+    shape: str = _spec(
+        kind=str,
+        allowed=INDENTER_SHAPES,
+        doc="'circle' (center, radius); 'polygon' (vertices: a simple polygon, e.g. a wedge); "
+        "'flat' (a rectangle: the leading face's center and width, depth behind it)",
+    )
     center: list | None = _spec(
         None, kind=list, check=_point, doc="circle: centre [x, y] (m); flat: centre of the leading face (m)"
     )
@@ -328,7 +336,13 @@ class ContactSpec:
 class StrengthSpec:
     """How a quasi-static run turns its peak force into a strength (docs/strength.md)."""
 
-    measure: str = _spec("none", kind=str, allowed=("none", "tension", "three_point_bending"))
+    measure: str = _spec(
+        "none",
+        kind=str,
+        allowed=("none", "tension", "three_point_bending"),
+        doc="the strength reported from the peak force F: 'tension': F / (ligament x thickness) (Pa); "
+        "'three_point_bending': sigma_f = 3 F L / (2 b h^2) with L = span, b = plate.thickness, h = depth (Pa)",
+    )
     ligament: float | None = _spec(
         None,
         kind=NUM,
