@@ -26,6 +26,7 @@ import numpy as np
 
 import icepd
 from icepd.core import material
+from icepd.studies.sweep import FRACTURE_MEASURES
 
 CASES = Path(__file__).resolve().parents[1] / "cases"
 
@@ -195,18 +196,6 @@ def _options(argv, names):
 
 def fracture(n: int = 200, laws=(("fitted", 0.5), ("fitted", 1.0), ("fitted", 2.0), ("paper", 1.0))) -> list:
     """The paper's fracture study (cases/fracture.toml) at N = n for the given (law, GBC) pairs."""
-    keys = (
-        "intergranular_fraction",
-        "gb_bond_share",
-        "intergranular_ratio",
-        "damaged_area_fraction",
-        "broken_bonds",
-        "broken_grain_boundary",
-        "broken_interior",
-        "max_crack_speed",
-        "mean_crack_speed",
-        "energy_balance_error",
-    )
     rows = []
     for law, gbc in laws:
         case = icepd.load_case(
@@ -217,7 +206,7 @@ def fracture(n: int = 200, laws=(("fitted", 0.5), ("fitted", 1.0), ("fitted", 2.
             {
                 "law": law,
                 "gbc": gbc,
-                **{k: result.summary[k] for k in keys},
+                **{k: result.summary[k] for k in FRACTURE_MEASURES},
                 "dt_stable": result.model.stable_time_step(),
             }
         )

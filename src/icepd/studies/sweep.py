@@ -41,7 +41,8 @@ from pathlib import Path
 
 from icepd.case import CaseError
 
-MEASURES = (
+#: the fracture measures of a dynamic run's summary (the paper's study, Fig 16)
+FRACTURE_MEASURES = (
     "intergranular_fraction",
     "gb_bond_share",
     "intergranular_ratio",
@@ -52,6 +53,10 @@ MEASURES = (
     "max_crack_speed",
     "mean_crack_speed",
     "energy_balance_error",
+)
+#: the summary entries a sweep's table has (those a run reports)
+MEASURES = (
+    *FRACTURE_MEASURES,
     "nodes",
     "bonds",
     "wall_seconds",
