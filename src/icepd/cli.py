@@ -1,4 +1,4 @@
-"""Command line: ``icepd run | info | plot | validate | sweep | bench``.
+"""Command line: ``icepd run | info | plot | validate | sweep | bench | cases``.
 
 Thin: parses arguments, calls the library, prints.  Invalid input (case,
 command line, files named in them) exits with status 2 and one message naming
@@ -17,10 +17,14 @@ from pathlib import Path
 
 EXIT_BAD_INPUT = 2
 OPTIONAL_MODULES = {"skfem": "icepd[fem]", "dask": "icepd[sweep]", "distributed": "icepd[sweep]"}
+SHIPPED_HELP = (
+    "{kind} file (TOML), or the name of a shipped {kind} (icepd cases lists them); "
+    "an existing file of that name wins over the shipped one"
+)
 
 
 def _case_args(p: argparse.ArgumentParser, optional: bool = False) -> None:
-    p.add_argument("case", help="case file (TOML)", **({"nargs": "?"} if optional else {}))
+    p.add_argument("case", help=SHIPPED_HELP.format(kind="case"), **({"nargs": "?"} if optional else {}))
     p.add_argument(
         "--set",
         dest="overrides",
@@ -70,7 +74,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true")
 
     p = sub.add_parser("sweep", help="run a parameter sweep on Dask")
-    p.add_argument("sweep", help="sweep file (TOML)")
+    p.add_argument("sweep", help=SHIPPED_HELP.format(kind="sweep"))
     p.add_argument("--out", help="sweep directory (default from the sweep file)")
     p.add_argument("--scheduler", help="address of an existing Dask scheduler")
     p.add_argument("--workers", type=int, help="local cluster: number of worker processes")
@@ -91,6 +95,13 @@ def build_parser() -> argparse.ArgumentParser:
         choices=("global", "local"),
         default="global",
         help="--quasistatic: how snap-back rounds re-equilibrate (solver.cascade)",
+    )
+    p = sub.add_parser("cases", help="list the shipped cases and sweeps, or copy one out to edit")
+    p.add_argument(
+        "--copy",
+        nargs=2,
+        metavar=("NAME", "DIR"),
+        help="write the shipped case or sweep NAME (and the files it refers to) into DIR; never overwrites",
     )
     return parser
 
@@ -280,6 +291,24 @@ def cmd_sweep(args) -> int:
     return 0 if table["failed"] == 0 else 1
 
 
+def cmd_cases(args) -> int:
+    from icepd.case.shipped import COMMAND, KINDS, copy_shipped, shipped
+
+    if args.copy:
+        for path in copy_shipped(*args.copy):
+            print(path)
+        return 0
+    entries = shipped()
+    width = max(len(s.name) for s in entries)
+    for kind, folder in KINDS.items():
+        print(f"{folder} ({COMMAND[kind]} NAME):")
+        for s in entries:
+            if s.kind == kind:
+                print(f"  {s.name:<{width}}  {s.description}")
+    print("copy one to edit: icepd cases --copy NAME DIR")
+    return 0
+
+
 def cmd_bench(args) -> int:
     from icepd.studies.bench import main as bench_main
 
@@ -298,6 +327,7 @@ COMMANDS = {
     "sweep": cmd_sweep,
     "bench": cmd_bench,
     "animate": cmd_animate,
+    "cases": cmd_cases,
 }
 
 

@@ -23,6 +23,7 @@ import tomli_w
 
 from icepd.case.checks import case_from_dict
 from icepd.case.schema import ARRAYS, Case, CaseError
+from icepd.case.shipped import resolve
 
 
 def parse_override(text: str) -> tuple[list[str], Any]:
@@ -123,7 +124,11 @@ def read_case_dict(path: str | Path) -> dict:
 
 
 def load_case(path: str | Path, overrides: Iterable[str] = ()) -> Case:
-    """Read, override and validate a case file.  Raises :class:`CaseError`."""
+    """Read, override and validate a case file.  Raises :class:`CaseError`.
+
+    ``path`` is a case file, or the name of a shipped case (``"fracture"``, ``"fracture.toml"``;
+    :func:`icepd.case.shipped.resolve`: an existing file of that name wins)."""
+    path = resolve(path, "case")
     data = apply_overrides(read_case_dict(path), overrides)
     case = case_from_dict(data, source=str(path))
     if case.grains is not None and case.grains.file is not None:

@@ -7,8 +7,8 @@ import dataclasses
 import json
 import sys
 import time
-from pathlib import Path
 
+from icepd.case.shipped import data_folder
 from icepd.studies.bench_setup import case_path, cores, cpu_name, reset_bonds, time_dynamic
 
 
@@ -60,7 +60,7 @@ def _circle_spec():
     return IndenterSpec(shape="circle", center=[0.0, 0.0], radius=1.0)
 
 
-QS_CASES = Path(__file__).resolve().parents[3] / "cases"
+QS_CASES = data_folder("case")  # the shipped cases, wherever icepd is installed
 
 
 def center_crack_square(n: int) -> list[str]:

@@ -13,7 +13,9 @@ from pathlib import Path
 
 import numpy as np
 
-CASE_PATH = Path(__file__).resolve().parents[3] / "cases" / "fracture.toml"
+from icepd.case.shipped import data_folder
+
+CASE_PATH = data_folder("case") / "fracture.toml"  # the shipped case: icepd bench runs wherever icepd is installed
 
 
 EXIT_BAD_INPUT = 2
@@ -24,11 +26,11 @@ class BenchError(RuntimeError):
 
 
 def case_path() -> Path:
-    """``cases/fracture.toml`` of the source tree this package runs from."""
+    """The shipped ``fracture`` case (``icepd cases``), the benchmarks' model."""
     if not CASE_PATH.is_file():
         raise BenchError(
-            f"benchmark case not found: {CASE_PATH} (icepd bench needs the source tree's "
-            "cases/fracture.toml; run it from a source checkout, e.g. pip install -e .)"
+            f"benchmark case not found: {CASE_PATH} (the shipped case fracture is missing: an incomplete "
+            "install; reinstall icepd)"
         )
     return CASE_PATH
 

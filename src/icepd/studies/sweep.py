@@ -2,7 +2,7 @@
 
 A sweep file names a base case and the case keys to vary::
 
-    case = "../cases/fracture.toml"     # relative to the sweep file
+    case = "../cases/fracture.toml"     # relative to the sweep file, or a shipped case's name
     out = "../runs/paper_fig16"         # sweep directory (relative to the sweep file)
 
     [parameters]                        # the grid: every combination is one run
@@ -119,8 +119,9 @@ def _toml(v) -> str:
 def load_sweep(path: str | Path) -> SweepSpec:
     """Read and check a sweep file; raises :class:`CaseError` naming the key."""
     from icepd.case.files import read_toml_file
+    from icepd.case.shipped import resolve, within_package
 
-    path = Path(path)
+    path = resolve(path, "sweep")
     data = read_toml_file(path, "sweep file (TOML)")
     allowed = {"case", "out", "parameters", "follow", "set", "montage", "description"}
     unknown = sorted(set(data) - allowed)
@@ -128,12 +129,18 @@ def load_sweep(path: str | Path) -> SweepSpec:
         raise CaseError(f"{unknown[0]}: unknown key in the sweep file; allowed are {', '.join(sorted(allowed))}")
     if "case" not in data or not isinstance(data["case"], str):
         raise CaseError("case: the sweep file must name its base case file (string)")
-    case = (path.parent / data["case"]).resolve()
+    try:
+        case = resolve(data["case"], "case", base=path.parent).resolve()
+    except CaseError as exc:
+        raise CaseError(f"case: {exc}") from None
     if not case.is_file():
         raise CaseError(f"case: {case} not found")
     if not isinstance(data.get("out", ""), str):
         raise CaseError(f"out: expected a directory name (string), got {data['out']!r}")
-    out = (path.parent / data.get("out", f"runs/{path.stem}")).resolve()
+    # lexically (sweeps/../runs is runs/ even where sweeps/ is a link); never inside the installed package
+    out = Path(os.path.abspath(path.parent / data.get("out", f"runs/{path.stem}")))
+    if within_package(out):  # a shipped sweep: runs/NAME in the current directory, as icepd run does
+        out = Path.cwd() / "runs" / path.stem
     for table in ("parameters", "follow", "set", "montage"):
         if table in data and not isinstance(data[table], dict):
             raise CaseError(f"{table}: expected a table ([{table}]), got {data[table]!r}")
