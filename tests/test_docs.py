@@ -9,12 +9,13 @@ command's environment.  A command is an **icepd command** when its program is
 
 Fast set (``pytest``; the whole fast part takes a few seconds):
 
-- ``icepd info``, ``icepd --help``, ``icepd CMD --help``, ``--version``: run
-  for real, in-process (:func:`icepd.cli.main`); exit status 0.
+- ``icepd info``, ``icepd cases`` (the listing), ``icepd --help``, ``icepd CMD --help``,
+  ``--version``: run for real, in-process (:func:`icepd.cli.main`); exit status 0.
 - ``icepd run CASE [--set ...]`` and ``icepd validate CASE [--set ...]``:
   ``icepd info CASE [--set ...]`` with the same case and overrides, exit
-  status 0: the case file exists and every override names a valid key and
-  value.  ``icepd sweep SWEEP``: the sweep file is read and every run's case
+  status 0: the case file exists (or is a shipped case's name) and every override names a valid key and
+  value; a ``DIR/NAME.toml`` that an earlier ``icepd cases --copy NAME DIR`` of the same block writes
+  is checked as the shipped ``NAME`` (the copy is not written in the fast set).  ``icepd sweep SWEEP``: the sweep file is read and every run's case
   validated (:func:`icepd.studies.sweep.check_runs`, what ``icepd sweep`` does
   before its first run).
 - every icepd command's arguments parse (:func:`icepd.cli.build_parser`);
@@ -191,7 +192,8 @@ def _writes(args) -> Path | None:
         return Path(args.out)
     from icepd.case import load_case
 
-    name = load_case(REPO / args.case, args.overrides).name
+    case = REPO / args.case
+    name = load_case(case if case.is_file() else args.case, args.overrides).name  # else a shipped case's name
     return Path("runs") / (name + ("-validation" if args.command == "validate" else ""))
 
 
@@ -225,12 +227,13 @@ def test_icepd_command(cmd, workdir, monkeypatch):
         assert status == 0 and ("usage:" in text or "icepd" in text), text
         return
     parsed = _parse(args)
-    if parsed.command == "info":
+    if parsed.command == "info" or (parsed.command == "cases" and not parsed.copy):
         status, text = _main(args)
         assert status == 0, text
-        assert "nodes" in text
+        assert "nodes" in text or "fracture" in text
     elif parsed.command in ("run", "validate") and parsed.case is not None:
-        info = ["info", parsed.case] + [x for o in parsed.overrides for x in ("--set", o)]
+        case = _copied(cmd).get(Path(parsed.case), parsed.case)
+        info = ["info", case] + [x for o in parsed.overrides for x in ("--set", o)]
         status, text = _main(info)
         assert status == 0, f"{cmd.source}: icepd {' '.join(info)}\n{text}"
     elif parsed.command == "sweep":
@@ -246,6 +249,15 @@ def test_icepd_command(cmd, workdir, monkeypatch):
         assert Path(parsed.run_dir) in written, (
             f"{cmd.source}: no earlier icepd run of this block writes {parsed.run_dir} (writes {written})"
         )
+
+
+def _copied(cmd: Command) -> dict[Path, str]:
+    """{DIR/NAME.toml: NAME} for each ``icepd cases --copy NAME DIR`` before ``cmd`` in its block."""
+    earlier = commands(cmd.block)
+    copies = [
+        getattr(_parse(c.icepd), "copy", None) for c in earlier[: earlier.index(cmd)] if c.icepd and not c.placeholder
+    ]
+    return {Path(folder) / f"{name.removesuffix('.toml')}.toml": name for name, folder in filter(None, copies)}
 
 
 @pytest.mark.parametrize("block", [b for b in SHELL_BLOCKS if any(c.icepd for c in commands(b))], ids=lambda b: b.id)

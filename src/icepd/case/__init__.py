@@ -5,7 +5,9 @@ validated, frozen :class:`Case` in SI units.
   values and doc (the case-file reference in the docs is generated from them);
 - :mod:`~icepd.case.checks`: a raw dict to a :class:`Case`, every key checked before any work starts;
 - :mod:`~icepd.case.shapes`: the checks of cutouts, regions and indenters;
-- :mod:`~icepd.case.files`: reading files, overrides (``grid.nx=100``, ``bc.1.value=2.0``), TOML out.
+- :mod:`~icepd.case.files`: reading files, overrides (``grid.nx=100``, ``bc.1.value=2.0``), TOML out;
+- :mod:`~icepd.case.shipped`: the cases and sweeps shipped as package data, found by name
+  (``load_case("fracture")``; an existing file wins), listed and copied (``icepd cases``).
 
 Every problem raises :class:`CaseError`, whose message names the key (``grid.nx``) and what is allowed.
 Overrides use dotted keys, list items by index; the value is read as a TOML value, so
