@@ -1,6 +1,7 @@
 """Case validation, overrides, and the command line end to end."""
 
 import json
+import math
 from pathlib import Path
 
 import h5py
@@ -146,23 +147,57 @@ def test_info_json_and_setup_plot(tmp_path, capsys):
 
 
 def test_failed_run_leaves_no_complete_looking_directory(tmp_path, monkeypatch):
+    """A write that fails half-way (after result.h5, at fields.vtu) removes the partial directory and
+    leaves an earlier run directory at ``out`` as it was.  The fake writer records that it was reached
+    and what the partial directory held then, so the test fails if the run stops earlier (any other
+    RuntimeError) or if nothing had been written that the clean-up had to remove."""
     import icepd.output.run_dir as io
 
-    def boom(*args, **kwargs):
+    seen = []
+
+    def boom(path, result):
+        seen.append(sorted(p.name for p in path.parent.iterdir()))
         raise RuntimeError("disk full")
 
     monkeypatch.setattr(io, "write_vtu", boom)
     case = load_case(write(tmp_path, TINY_DYNAMIC))
     out = tmp_path / "run"
-    with pytest.raises(RuntimeError):
+    with pytest.raises(RuntimeError, match="disk full"):
         __import__("icepd").run(case, out)
+    assert seen == [["case.toml", "result.h5"]]  # reached the VTU after the other files
     assert not out.exists() and list(tmp_path.glob(".run*")) == []
+    out.mkdir()  # an earlier run directory: kept, untouched, when the rewrite fails
+    (out / "summary.json").write_text("{}")
+    with pytest.raises(RuntimeError, match="disk full"):
+        __import__("icepd").run(case, out)
+    assert len(seen) == 2 and [p.name for p in out.iterdir()] == ["summary.json"]
+    assert (out / "summary.json").read_text() == "{}" and list(tmp_path.glob(".run*")) == []
 
 
-@pytest.mark.parametrize("name", ["uniaxial.toml", "notched_plate.toml"])
-def test_shipped_cases_are_valid(name):
+@pytest.mark.parametrize(
+    "name, layered_edges", [("uniaxial.toml", ("bottom",)), ("notched_plate.toml", ("left", "right"))]
+)
+def test_shipped_cases_build_as_documented(name, layered_edges, capsys):
+    """The README's two cases pass every build-time check of ``icepd info`` (time step, conditions),
+    and what it reports is computed here independently: nodes = real nodes plus 3 virtual layers per
+    held or driven edge (none under a traction); 28 bonds per interior node (lattice points within
+    3.015 dx); Eq 7's s0 = sqrt(4 pi Gc / (9 E delta)) to 1e-12; the pre-cracks remove bonds only
+    where there are pre-cracks; and the shipped dt lies below the stability bound."""
     case = load_case(ROOT / "cases" / name)
-    assert case.grid.nx > 0
+    assert main(["info", str(ROOT / "cases" / name), "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    nx, ny = case.grid.nx, case.grid.ny
+    extra_x = 3 * sum(e in ("left", "right") for e in layered_edges)
+    extra_y = 3 * sum(e in ("bottom", "top") for e in layered_edges)
+    assert d["real_nodes"] == nx * ny and d["nodes"] == (nx + extra_x) * (ny + extra_y)
+    m = case.grid.horizon_factor
+    family = sum(1 for i in range(-3, 4) for j in range(-3, 4) if 0 < i * i + j * j <= m * m)
+    assert d["bonds_per_interior_node"] == family == 28
+    s0 = math.sqrt(4.0 * math.pi * case.material.Gc / (9.0 * case.material.E * case.horizon))
+    assert d["s0_interior"] == pytest.approx(s0, rel=1e-12)
+    assert (d["precrack_bonds_removed"] > 0) == bool(case.precrack)
+    if case.solver.kind == "dynamic":
+        assert 0 < d["dt"] == case.solver.dt < d["dt_stable"]
 
 
 def test_precision_key(tmp_path, capsys):

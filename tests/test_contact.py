@@ -61,6 +61,8 @@ def crush():
 
 
 def test_impulse_equals_momentum_change(impact):
+    """The contact force is the only force on the free plate, so its impulse is the momentum change:
+    measured 8.7e-16 relative (the integrator conserves it exactly); bound 1e-9, the float floor."""
     case, res = impact
     real = res.region == 0
     mass = RHO * res.model.lattice.volume
@@ -69,20 +71,22 @@ def test_impulse_equals_momentum_change(impact):
     impulse = res.history["indenter_0_impulse_x"][-1]
     assert res.summary["peak_force"] > 0
     assert p1 > 0.5 * abs(p0)  # it bounced: the momentum changed sign
-    assert abs(impulse - (p1 - p0)) <= 0.01 * abs(p1 - p0)
+    assert abs(impulse - (p1 - p0)) <= 1e-9 * abs(p1 - p0)
     # the force the wall feels is minus the impulse it gives
     force = res.history["indenter_0_force_x"]
     assert np.all(force <= 1e-9)
 
 
 def test_frictionless_elastic_impact_conserves_energy(impact):
+    """Kinetic + elastic + penalty energy of the bounce (dt = 1e-7 s, 800 steps): measured drift
+    0.12% of the initial kinetic energy (the penalty's time discretisation); bound 0.3%."""
     case, res = impact
     h = res.history
     assert np.max(h["contact_energy"]) > 0
     assert np.all(h["external_work"] == 0)  # a still wall does no work
     total = h["kinetic_energy"] + h["elastic_energy"] + h["contact_energy"]
-    assert np.max(np.abs(total - total[0])) <= 0.01 * total[0]
-    assert energy_balance_error(h) <= 0.01
+    assert np.max(np.abs(total - total[0])) <= 0.003 * total[0]
+    assert energy_balance_error(h) <= 0.003
 
 
 def test_no_node_inside_the_body_over_a_fracture_run(crush):
@@ -119,11 +123,13 @@ def test_fast_projectile_does_not_pass_through():
 
 
 def test_crushing_energy_balance(crush):
+    """Work in = kinetic + elastic + penalty + broken-bond energy over a crushing run with 12,160
+    broken bonds: measured balance error 0.63%; bound 1.5%."""
     case, res = crush
     h = res.history
     assert h["external_work"][-1] > 0
     assert h["dissipated_energy"][-1] > 0
-    assert res.summary["energy_balance_error"] <= 0.02
+    assert res.summary["energy_balance_error"] <= 0.015
     assert res.summary["peak_force"] > res.summary["mean_force"] > 0
     assert res.summary["global_pressure"] == pytest.approx(res.summary["peak_force"] / (0.03 * 0.03))
 
@@ -367,6 +373,9 @@ radius = 0.005
 
 
 def test_coulomb_friction_bounds_the_tangential_impulse():
+    """|J_t| <= mu J_n (Coulomb; measured |J_t| / J_n = 0.159 with mu = 0.3); J_t is the plate's
+    tangential momentum change (measured 3e-16 relative; bound 1e-9); energy balance error measured
+    0.68%, bound 1.5%."""
     # the plate hits the wall at an angle; friction takes tangential momentum, at most mu x the normal impulse
     data = copy.deepcopy(IMPACT)
     data["solver"]["initial_velocity"] = [-2.0, 1.0]
@@ -380,8 +389,8 @@ def test_coulomb_friction_bounds_the_tangential_impulse():
     assert h["friction_dissipated"][-1] > 0
     real = res.region == 0
     dpy = RHO * res.model.lattice.volume * (res.v[real, 1].sum() - 1.0 * np.count_nonzero(real))
-    assert jy == pytest.approx(dpy, rel=0.01)
-    assert res.summary["energy_balance_error"] <= 0.02
+    assert jy == pytest.approx(dpy, rel=1e-9)
+    assert res.summary["energy_balance_error"] <= 0.015
 
 
 def test_contact_run_resumes_bit_for_bit(tmp_path):
@@ -397,7 +406,7 @@ def test_contact_run_resumes_bit_for_bit(tmp_path):
     straight = run(case, tmp_path / "straight")
     assert straight.summary["peak_force"] > 0
     out = tmp_path / "stopped"
-    with pytest.raises(checkpoint.Interrupted):
+    with pytest.raises(checkpoint.Interrupted, match="stopped by SIGTERM after step 300 of 600"):
         run(case, out, observers=[signal_at(300, signal.SIGTERM)])
     resumed = run(case, out, resume=True)
     assert resumed.summary["resumed_from_step"] == 300
@@ -419,6 +428,10 @@ SPLIT = {
 
 @pytest.mark.parametrize("self_contact", [False, True])
 def test_ice_ice_contact_pushes_the_unbonded_half(self_contact):
+    """Measured: total momentum = impulse to 4e-16 (bound 1e-9); without self-contact the left half
+    gets 3e-29 of the impulse (bound 1e-9) and the halves end 0.30 rc apart; with it the left half
+    carries 53% of the impulse (bound 20%), the faces stay 1.0 rc apart (bound 0.5 rc) and the energy
+    balance error is 2.4e-4 (bound 1e-3)."""
     data = copy.deepcopy(SPLIT)
     data["contact"] = {"self_contact": self_contact}
     res = run(case_from_dict(data))
@@ -437,7 +450,7 @@ def test_ice_ice_contact_pushes_the_unbonded_half(self_contact):
         assert res.model.contact.self_distance == pytest.approx(rc)
         assert p_left < -0.2 * abs(impulse)  # the pushed half passed on a good share of its momentum
         assert gap < -0.5 * rc  # no node of one half went half a contact radius into the other
-        assert res.summary["energy_balance_error"] <= 0.01
+        assert res.summary["energy_balance_error"] <= 1e-3
         assert res.history["self_contact_energy"].max() > 0
 
 

@@ -93,6 +93,9 @@ def test_lattice_has_the_eight_directions():
 
 @pytest.mark.parametrize("theta_deg", LATTICE_DEG)
 def test_interior_energy_density_equals_continuum(theta_deg):
+    """The lattice energy of a full family equals the continuum's 1/2 eps.Q.eps: measured worst 0.51%
+    over the 8 lattice angles x 5 strains (the lattice sum of c1 is calibrated on the isotropic
+    plate, not per strain); bound 1%."""
     model = build_model(case(GRAIN, **{"grains.theta_deg": theta_deg}))
     theta = math.radians(theta_deg)
     assert model.grain_theta_snapped[0] == pytest.approx(theta, abs=1e-9)  # on a lattice direction: no snapping
@@ -107,7 +110,7 @@ def test_interior_energy_density_equals_continuum(theta_deg):
         eps = np.asarray(eps)
         w_pd = pd_energy_density(model, iy, ix, eps)
         w_continuum = 0.5 * eps @ q @ eps
-        assert w_pd == pytest.approx(w_continuum, rel=0.04), name
+        assert w_pd == pytest.approx(w_continuum, rel=0.01), name
 
 
 def test_energy_without_type2_bonds_is_measurably_wrong():

@@ -73,7 +73,7 @@ def test_arrays_are_read_only_copies():
     poly = polycrystal_from_arrays(seeds, [0.0, 1.0])
     seeds[0, 0] = 9.0
     assert poly.seeds[0, 0] == 0.1
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="read-only"):
         poly.seeds[0, 0] = 1.0
     assert poly.seeds.dtype == np.float64 and poly.theta.dtype == np.float64
 

@@ -22,6 +22,8 @@ def interior_strain(model, u, margin):
 
 
 def test_uniaxial_tension_matches_elasticity():
+    """Interior strains of the calibrated plate (60 x 60, linear kinematics) against P / E and
+    nu P / E: measured +0.99% and -0.63%; bounds 2% and 1.5%."""
     case = make_case(UNIAXIAL)
     model = build_model(case)
     res = solve_static(model, linear=True, tolerance=1e-8, quiet=True)
@@ -29,12 +31,12 @@ def test_uniaxial_tension_matches_elasticity():
     exx, eyy = interior_strain(model, res.u, 2 * case.horizon)
     P, E, nu = 1.0e6, case.material.E, 1.0 / 3.0
     assert eyy == pytest.approx(P / E, rel=0.02)
-    assert -exx == pytest.approx(nu * P / E, rel=0.05)
+    assert -exx == pytest.approx(nu * P / E, rel=0.015)
 
 
 def test_uncalibrated_lattice_is_measurably_too_soft():
     """Without the lattice-sum calibration (partial volumes on) the plate is about 14% too
-    soft, so the elasticity test above can fail."""
+    soft, so the elasticity test above can fail: measured 1.171 x P / E, bound 1.1."""
     case = make_case(UNIAXIAL, **{"material.calibrate": False})
     model = build_model(case)
     res = solve_static(model, linear=True, tolerance=1e-8, quiet=True)
@@ -43,13 +45,15 @@ def test_uncalibrated_lattice_is_measurably_too_soft():
 
 
 def test_undamaged_dynamics_conserves_energy_and_momentum():
+    """Velocity Verlet at dt = 2e-9 s (1/11 of the stability bound), 5000 steps: the energy
+    balance closes to 5.4e-8 of the largest elastic energy (measured); bound 2e-7."""
     case = make_case(PULLED)
     model = build_model(case)
     res = solve_dynamic(model, dt=2e-9, steps=5000, linear=False, breaking=False, history_every=50, quiet=True)
     h = res.history
     balance = h["kinetic_energy"] + h["elastic_energy"] + h["dissipated_energy"] - h["external_work"]
     assert h["elastic_energy"].max() > 0
-    assert np.abs(balance).max() <= 0.005 * h["elastic_energy"].max()
+    assert np.abs(balance).max() <= 2e-7 * h["elastic_energy"].max()
     # internal forces sum to zero (Newton's third law) at the final state
     f = ForceField(model, linear=False, breaking=False)(res.u).force
     scale = np.abs(f).sum()
@@ -127,7 +131,8 @@ def test_time_step_above_bound_is_refused():
 
 def test_velocity_ramp_moves_the_layer_by_the_integral_and_balances_energy():
     """A layer ramped over T moves u = v0 t^2 / (2 T) up to T and v0 (t - T/2) after; the
-    energy balance holds as for a step start; ramp = 0 is the step start, bit for bit."""
+    energy balance holds as for a step start (measured 1.0e-5 of the external work; bound 3e-5);
+    ramp = 0 is the step start, bit for bit."""
     ramp = 80 * 2e-9
     bc = [dict(b) for b in PULLED["bc"]]
     velocity_bcs = [b for b in bc if b["type"] == "velocity"]
@@ -148,7 +153,7 @@ def test_velocity_ramp_moves_the_layer_by_the_integral_and_balances_energy():
         assert u == pytest.approx(expected, rel=1e-9, abs=1e-18), step
     h = res.history
     balance = h["kinetic_energy"] + h["elastic_energy"] + h["dissipated_energy"] - h["external_work"]
-    assert np.abs(balance).max() < 0.01 * h["external_work"].max() and h["external_work"].max() > 0
+    assert np.abs(balance).max() < 3e-5 * h["external_work"].max() and h["external_work"].max() > 0
     for b in velocity_bcs:
         b["ramp"] = 0.0
     step_start = [

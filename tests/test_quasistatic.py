@@ -33,15 +33,26 @@ def critical_stress(case) -> tuple[float, dict]:
     return s["peak_force"] / (case.plate.lx * case.plate.thickness), s
 
 
+#: the coarse centre crack's peak stress over Griffith's (Feddersen), measured (nx = 40, 20 load steps)
+GRIFFITH_COARSE_RATIO = 1.0714
+
+
 def test_griffith_coarse():
     """delta = a / 3.3 (nx = 40): the horizon is a third of the half crack, a coarse check that the
-    solver, the crack and the strength measure hang together; measured 1.07x Griffith here, 1.13x at
-    delta = a / 10 with delta = 3 dx, 0.98x with delta = 4 dx (docs/strength.md).  Bound: 20%."""
+    solver, the crack and the strength measure hang together; measured 1.0714x Griffith here, 1.13x at
+    delta = a / 10 with delta = 3 dx, 0.98x with delta = 4 dx (docs/strength.md).
+
+    Two bounds: within 10% of Griffith (the physics; 1.4x the measured 7.1%), and within 1% of the
+    measured 1.0714 (the only strength check of the fast set: a change of the bond law, the breaking
+    cascade or the load stepping that moves the strength by more than 1% must show here and in
+    docs/strength.md's numbers).  The peak is the force at a bond's failure, found exactly between
+    load steps, so it moves only in the last digits between CPUs."""
     case = center_crack(40)
     sigma, s = critical_stress(case)
     theory = griffith_stress(0.0125, case.plate.lx)
     assert s["strength"] == pytest.approx(sigma, rel=1e-12)  # strength.measure = tension, gross section
-    assert abs(sigma / theory - 1.0) < 0.20, (sigma, theory)
+    assert abs(sigma / theory - 1.0) < 0.10, (sigma, theory)
+    assert sigma / theory == pytest.approx(GRIFFITH_COARSE_RATIO, rel=0.01), (sigma, theory)
     assert s["complete_failure"] and s["unstable_steps"], s  # a centre crack under fixed grips runs unstably
 
 
@@ -74,10 +85,11 @@ def test_griffith_fine_horizon_4dx():
 
 
 def test_peak_force_does_not_depend_on_the_load_step():
-    """Failure events are found exactly between steps, so halving the load step (centre crack, 30 x 60)
-    changes the peak by < 3%."""
+    """Failure events are found exactly between steps (the load is scaled to the next bond's failure),
+    so halving the load step (centre crack, 30 x 60) leaves the peak as it was: measured identical
+    (349.4039863920263 N both); bound 1e-9 relative, the floor for a derived float on other CPUs."""
     peaks = [run(center_crack(30, f"solver.load_steps={n}")).summary["peak_force"] for n in (20, 40)]
-    assert abs(peaks[1] / peaks[0] - 1.0) < 0.03, peaks
+    assert peaks[1] == pytest.approx(peaks[0], rel=1e-9, abs=0.0), peaks
 
 
 def test_equilibrium_energy_and_bond_state():
@@ -117,7 +129,9 @@ HOLE = {
 
 def test_elastic_stiffness_matches_adr():
     """The force-displacement slope equals an ADR solve of the same specimen with the same prescribed
-    displacement (the reaction on the top layers) to 1%."""
+    displacement (the reaction on the top layers): measured 1.46e-7 relative, the same at ADR
+    tolerances 1e-8, 1e-9 and 1e-10, so it is the quasi-static side's CG stopping at a 1e-8 residual
+    (``solvers.stiffness.CG_TOLERANCE``), not the ADR's convergence; bound 5e-7."""
     from icepd.solvers import solve_static
     from icepd.solvers.quasistatic import conditions
 
@@ -132,7 +146,7 @@ def test_elastic_stiffness_matches_adr():
     top = next(c for c in conditions(model) if c.name == "top")
     reaction = -float(f[1][top.mask].sum()) * model.lattice.volume
     k_adr = reaction / 1.0e-6
-    assert abs(qs["initial_stiffness"] / k_adr - 1.0) < 0.01, (qs["initial_stiffness"], k_adr)
+    assert abs(qs["initial_stiffness"] / k_adr - 1.0) < 5e-7, (qs["initial_stiffness"], k_adr)
 
 
 def fem_stiffness(model, displacement: float) -> float:
