@@ -106,7 +106,9 @@ def test_no_node_inside_the_body_over_a_fracture_run(crush):
 
 
 def test_fast_projectile_does_not_pass_through():
-    # a 10 mm disc at 300 m/s into the sheet, dt at 90% of the bound: fragments fly, no node gets in
+    """A 10 mm disc at 300 m/s into the sheet, dt at 90% of the bound: fragments fly, no node gets in
+    (measured penetration 0, bound d_c / 2); 31,730 broken bonds; energy balance error measured
+    0.54%, bound 1.5%."""
     data = copy.deepcopy(CRUSH)
     data["bc"] = []
     data["solver"].pop("initial_velocity")
@@ -119,7 +121,7 @@ def test_fast_projectile_does_not_pass_through():
     assert ind.displacement(case.solver.steps * case.solver.dt)[0] < -0.02  # it went 20 mm into the sheet
     assert res.summary["broken_bonds"] > 500
     assert res.summary["max_penetration"] <= 0.5 * res.model.contact.distance
-    assert res.summary["energy_balance_error"] <= 0.02
+    assert res.summary["energy_balance_error"] <= 0.015
 
 
 def test_crushing_energy_balance(crush):
@@ -479,3 +481,92 @@ def test_animate_and_figures_cli(tmp_path):
     path.write_text(dump_toml(data))
     assert main(["run", str(path), "--out", str(tmp_path / "nosnap"), "--quiet", "--no-figures"]) == 0
     assert main(["animate", str(tmp_path / "nosnap")]) == 2
+
+
+# --------------------------------------------------------------------------- default penalty and time-step guard
+
+
+def node_bond_stiffness(model) -> float:
+    """K = max_i sum_j V_j w_j c_ij / |xi_ij| (N/m^4), node by node over the real nodes' bonds (the
+    docs' definition, summed here in a plain loop over each node's family)."""
+    lat, b = model.lattice, model.bonds
+    st = lat.stencil
+    worst = 0.0
+    for iy, ix in zip(*np.nonzero(lat.real)):
+        c = b.c_table[b.initial_code[:, iy, ix]]
+        worst = max(worst, float(sum(c[k] * st.weight[k] * lat.volume / st.length[k] for k in range(st.size))))
+    return worst
+
+
+def test_default_penalty_is_the_documented_formula():
+    """docs/ice_loads.md: k = max(K, rho (4 v_a / d_c)^2) with d_c = dx / 2 and v_a the largest indenter
+    speed plus the sheet's initial speed plus the largest edge speed.  The slow impact (v_a = 2 m/s)
+    takes K; a disc at 1000 m/s takes the speed term (1.47e16 against K = 4.45e15 N/m^4).  K against
+    the docs' "about 18 E / delta^2" (the continuum sum of PMB): measured 0.861 x on the calibrated
+    isotropic lattice with partial volumes, 0.937 x for the ice polycrystal; both are lattice sums of
+    fixed constants, compared to 1e-3."""
+    model = build_model(case_from_dict(copy.deepcopy(IMPACT)))
+    contact, dx = model.contact, model.lattice.dx
+    K = node_bond_stiffness(model)
+    assert contact.distance == 0.5 * dx and contact.approach_speed == 2.0
+    assert contact.bond_stiffness == pytest.approx(K, rel=1e-12)
+    assert RHO * (4 * 2.0 / contact.distance) ** 2 < K and contact.stiffness == contact.bond_stiffness
+    assert not contact.stiffness_given
+    assert K / (18 * E / model.case.horizon**2) == pytest.approx(0.861, rel=1e-3)
+    data = copy.deepcopy(CRUSH)
+    data["indenter"][0]["velocity"] = [-1000.0, 0.0]
+    model = build_model(case_from_dict(data))
+    contact, K = model.contact, node_bond_stiffness(model)
+    v_a = 1000.0 + 1.0 + 1.0  # indenter + initial + edge
+    assert contact.approach_speed == pytest.approx(v_a, rel=1e-12)
+    speed_k = RHO * (4 * v_a / (0.5 * model.lattice.dx)) ** 2
+    assert speed_k > 2 * K and contact.stiffness == pytest.approx(speed_k, rel=1e-12)
+    assert K / (18 * E / model.case.horizon**2) == pytest.approx(0.937, rel=1e-3)
+
+
+def test_time_step_above_the_contact_bound_is_refused_before_any_work(tmp_path, capsys):
+    """With contact every node's stiffness is K + k, so the bound falls to sqrt(2 rho / (K + k)) (1/sqrt(2)
+    of the bonds' bound with the default k = K).  A dt between the two bounds is refused by ``icepd run``
+    (exit 2, naming contact.stiffness and solver.dt, no run directory); a dt just below it runs."""
+    from icepd.case import dump_toml
+
+    model = build_model(case_from_dict(copy.deepcopy(IMPACT)))
+    K = node_bond_stiffness(model)
+    bonds_bound = np.sqrt(2 * RHO / K)
+    bound = np.sqrt(2 * RHO / (K + model.contact.stiffness))
+    assert bound == pytest.approx(bonds_bound / np.sqrt(2), rel=1e-12)
+    assert model.stable_time_step() == pytest.approx(bound, rel=1e-12)
+    for factor, status in ((1.01, 2), (0.99, 0)):
+        data = copy.deepcopy(IMPACT)
+        data["solver"].update(dt=float(factor * bound), steps=20)
+        data["output"] = {"figures": False, "vtu": False}
+        path = tmp_path / f"dt{factor}.toml"
+        path.write_text(dump_toml(data))
+        out = tmp_path / f"run{factor}"
+        assert main(["run", str(path), "--out", str(out), "--quiet"]) == status
+        err = capsys.readouterr().err
+        if status == 2:
+            assert err.startswith("error: contact.stiffness:") and "solver.dt" in err, err
+            assert f"solver.dt <= {bound:.3g}" in err and not out.exists()
+        else:
+            assert (out / "summary.json").is_file()
+
+
+def test_body_moving_more_than_half_the_contact_distance_per_step_is_refused(capsys, tmp_path):
+    """An indenter must move less than d_c / 2 per step (or a node could be passed over).  With the
+    default penalty the stiffness bound is the stricter one (dt < d_c / (2 sqrt(2) v_a)), so the step
+    check shows with the softest penalty allowed, rho (2 v_a / d_c)^2: an indenter at 5e4 m/s with
+    dt = 6e-9 s (below that penalty's bound, 7.07e-9 s) moves 0.3 mm per step past d_c / 2 = 0.25 mm."""
+    from icepd.case import dump_toml
+
+    data = copy.deepcopy(IMPACT)
+    d_c, v_a = 0.5e-3, 5.0e4 + 2.0
+    data["indenter"][0]["velocity"] = [5.0e4, 0.0]
+    data["contact"] = {"stiffness": RHO * (2 * v_a / d_c) ** 2 * (1 + 1e-9)}
+    data["solver"].update(dt=6.0e-9)
+    path = tmp_path / "fast.toml"
+    path.write_text(dump_toml(data))
+    assert main(["run", str(path), "--out", str(tmp_path / "run"), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: solver.dt: indenter.0 moves") and "half the contact distance" in err, err
+    assert not (tmp_path / "run").exists()

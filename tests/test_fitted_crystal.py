@@ -63,7 +63,8 @@ def strains(theta):
 
 
 def test_interior_energy_density_equals_the_fitted_tensor_at_20_angles():
-    """Issue: within 0.5 % for 20 angles in [0, pi); the fit is exact, so it holds to 1e-8."""
+    """Issue: within 0.5 % for 20 angles in [0, pi); the fit is exact: measured worst 6.3e-11, bound
+    1e-9 (the floor for derived floats on other CPUs)."""
     worst = 0.0
     for theta_deg in np.linspace(0.0, 180.0, 20, endpoint=False) + 1.3:  # 1.3, 10.3, ...: off the lattice
         model = build_model(case(GRAIN, **{"grains.theta_deg": float(theta_deg)}))
@@ -73,9 +74,29 @@ def test_interior_energy_density_equals_the_fitted_tensor_at_20_angles():
         q = target(model, theta)
         for eps in map(np.asarray, strains(theta)):
             w_pd, w_q = node_energy(model, iy, ix, eps), 0.5 * eps @ q @ eps
-            assert w_pd == pytest.approx(w_q, rel=5e-3)
             worst = max(worst, abs(w_pd / w_q - 1.0))
-    assert worst < 1e-8
+    assert worst < 1e-9, worst
+
+
+@pytest.mark.parametrize("factor, family", [(4.015, 48), (5.015, 80)])
+def test_fitted_law_at_larger_horizons(factor, family):
+    """At delta = 4.015 dx and 5.015 dx (more lattice directions, more bonds per family) the fitted
+    constants still give the target tensor's energy at 20 off-lattice angles x 6 strains: measured
+    worst 3.6e-11 and 2.3e-11 (6.3e-11 at 3.015 dx; the fit's own residual is 3.3e-11 and 2.0e-11);
+    bound 1e-9, the floor for derived floats on other CPUs."""
+    worst = 0.0
+    for theta_deg in np.linspace(0.0, 180.0, 20, endpoint=False) + 1.3:
+        model = build_model(case(GRAIN, **{"grid.horizon_factor": factor, "grains.theta_deg": float(theta_deg)}))
+        assert model.constants["fit_residual_max"] < 1e-9
+        iy, ix = 10, 10  # 10 nodes from every edge: a full family for delta <= 5.015 dx
+        m2 = factor * factor
+        full = sum(1 for i in range(-5, 6) for j in range(-5, 6) if 0 < i * i + j * j <= m2)
+        assert np.count_nonzero(model.bonds.code[:, iy, ix]) == full == family
+        theta = math.radians(theta_deg)
+        q = target(model, theta)
+        for eps in map(np.asarray, strains(theta)):
+            worst = max(worst, abs(node_energy(model, iy, ix, eps) / (0.5 * eps @ q @ eps) - 1.0))
+    assert worst < 1e-9, worst
 
 
 def test_represented_q_is_the_nearest_cauchy_tensor_of_gammon_ice():
