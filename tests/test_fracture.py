@@ -37,7 +37,7 @@ def test_fracture_case_end_to_end(tmp_path):
     ):
         assert key in s
     assert s["broken_bonds"] > 0 and 0 < s["gb_bond_share"] < 1
-    assert s["energy_balance_error"] < 0.02
+    assert s["energy_balance_error"] < 0.003  # measured 8.2e-4 with 957 broken bonds
     # the velocity layers moved at v0 the whole time
     t = case.solver.steps * case.solver.dt
     left, right = result.region == 1, result.region == 2

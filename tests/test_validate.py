@@ -173,7 +173,10 @@ def test_isotropic_plate_and_cauchy_born_reference():
 
 def test_cauchy_born_newton_reproduces_geometric_nonlinearity():
     """Coarse single grain: the Cauchy-Born FEM converges quadratically (4 Newton steps) and
-    differs from the linear FEM by the geometric nonlinearity (measured u_x 12.6 %, u_y 2.3 %)."""
+    differs from the linear FEM by the geometric nonlinearity: measured u_x 12.71 %, u_y 2.335 %, two
+    FEM solutions of fixed meshes compared, so bounded to 2 % of those values (was the bands
+    8-18 % and 1-4 %); at 1/100 of the load the scaled solution is the linear one to 0.83 % and
+    0.28 %."""
     from icepd.analysis.cauchy_born import solve_cauchy_born
     from icepd.model import build_model
     from icepd.studies.validate import _solve_fem, field_errors
@@ -185,7 +188,8 @@ def test_cauchy_born_newton_reproduces_geometric_nonlinearity():
     lin = _solve_fem(case, fem_stiffness(model), 600e6, 2 * case.dx)
     pts = np.array([[x, y] for x in np.linspace(0.1e-3, 1.1e-3, 6) for y in np.linspace(0.1e-3, 1.1e-3, 6)])
     diff = field_errors(cb.sample(pts), lin.sample(pts))
-    assert 0.08 < diff["u_x"]["rel_l2"] < 0.18 and 0.01 < diff["u_y"]["rel_l2"] < 0.04
+    assert diff["u_x"]["rel_l2"] == pytest.approx(0.1271, rel=0.02)
+    assert diff["u_y"]["rel_l2"] == pytest.approx(0.02335, rel=0.02)
     # small load: the nonlinear solution scales back onto the linear one
     small, _, _ = solve_cauchy_born(model, 6e6, 2 * case.dx)
     diff = field_errors(100 * small.sample(pts), lin.sample(pts))
