@@ -61,6 +61,8 @@ def crush():
 
 
 def test_impulse_equals_momentum_change(impact):
+    """The contact force is the only force on the free plate, so its impulse is the momentum change:
+    measured 8.7e-16 relative (the integrator conserves it exactly); bound 1e-9, the float floor."""
     case, res = impact
     real = res.region == 0
     mass = RHO * res.model.lattice.volume
@@ -69,20 +71,22 @@ def test_impulse_equals_momentum_change(impact):
     impulse = res.history["indenter_0_impulse_x"][-1]
     assert res.summary["peak_force"] > 0
     assert p1 > 0.5 * abs(p0)  # it bounced: the momentum changed sign
-    assert abs(impulse - (p1 - p0)) <= 0.01 * abs(p1 - p0)
+    assert abs(impulse - (p1 - p0)) <= 1e-9 * abs(p1 - p0)
     # the force the wall feels is minus the impulse it gives
     force = res.history["indenter_0_force_x"]
     assert np.all(force <= 1e-9)
 
 
 def test_frictionless_elastic_impact_conserves_energy(impact):
+    """Kinetic + elastic + penalty energy of the bounce (dt = 1e-7 s, 800 steps): measured drift
+    0.12% of the initial kinetic energy (the penalty's time discretisation); bound 0.3%."""
     case, res = impact
     h = res.history
     assert np.max(h["contact_energy"]) > 0
     assert np.all(h["external_work"] == 0)  # a still wall does no work
     total = h["kinetic_energy"] + h["elastic_energy"] + h["contact_energy"]
-    assert np.max(np.abs(total - total[0])) <= 0.01 * total[0]
-    assert energy_balance_error(h) <= 0.01
+    assert np.max(np.abs(total - total[0])) <= 0.003 * total[0]
+    assert energy_balance_error(h) <= 0.003
 
 
 def test_no_node_inside_the_body_over_a_fracture_run(crush):
@@ -102,7 +106,9 @@ def test_no_node_inside_the_body_over_a_fracture_run(crush):
 
 
 def test_fast_projectile_does_not_pass_through():
-    # a 10 mm disc at 300 m/s into the sheet, dt at 90% of the bound: fragments fly, no node gets in
+    """A 10 mm disc at 300 m/s into the sheet, dt at 90% of the bound: fragments fly, no node gets in
+    (measured penetration 0, bound d_c / 2); 31,730 broken bonds; energy balance error measured
+    0.54%, bound 1.5%."""
     data = copy.deepcopy(CRUSH)
     data["bc"] = []
     data["solver"].pop("initial_velocity")
@@ -115,15 +121,17 @@ def test_fast_projectile_does_not_pass_through():
     assert ind.displacement(case.solver.steps * case.solver.dt)[0] < -0.02  # it went 20 mm into the sheet
     assert res.summary["broken_bonds"] > 500
     assert res.summary["max_penetration"] <= 0.5 * res.model.contact.distance
-    assert res.summary["energy_balance_error"] <= 0.02
+    assert res.summary["energy_balance_error"] <= 0.015
 
 
 def test_crushing_energy_balance(crush):
+    """Work in = kinetic + elastic + penalty + broken-bond energy over a crushing run with 12,160
+    broken bonds: measured balance error 0.63%; bound 1.5%."""
     case, res = crush
     h = res.history
     assert h["external_work"][-1] > 0
     assert h["dissipated_energy"][-1] > 0
-    assert res.summary["energy_balance_error"] <= 0.02
+    assert res.summary["energy_balance_error"] <= 0.015
     assert res.summary["peak_force"] > res.summary["mean_force"] > 0
     assert res.summary["global_pressure"] == pytest.approx(res.summary["peak_force"] / (0.03 * 0.03))
 
@@ -367,6 +375,9 @@ radius = 0.005
 
 
 def test_coulomb_friction_bounds_the_tangential_impulse():
+    """|J_t| <= mu J_n (Coulomb; measured |J_t| / J_n = 0.159 with mu = 0.3); J_t is the plate's
+    tangential momentum change (measured 3e-16 relative; bound 1e-9); energy balance error measured
+    0.68%, bound 1.5%."""
     # the plate hits the wall at an angle; friction takes tangential momentum, at most mu x the normal impulse
     data = copy.deepcopy(IMPACT)
     data["solver"]["initial_velocity"] = [-2.0, 1.0]
@@ -380,8 +391,8 @@ def test_coulomb_friction_bounds_the_tangential_impulse():
     assert h["friction_dissipated"][-1] > 0
     real = res.region == 0
     dpy = RHO * res.model.lattice.volume * (res.v[real, 1].sum() - 1.0 * np.count_nonzero(real))
-    assert jy == pytest.approx(dpy, rel=0.01)
-    assert res.summary["energy_balance_error"] <= 0.02
+    assert jy == pytest.approx(dpy, rel=1e-9)
+    assert res.summary["energy_balance_error"] <= 0.015
 
 
 def test_contact_run_resumes_bit_for_bit(tmp_path):
@@ -397,7 +408,7 @@ def test_contact_run_resumes_bit_for_bit(tmp_path):
     straight = run(case, tmp_path / "straight")
     assert straight.summary["peak_force"] > 0
     out = tmp_path / "stopped"
-    with pytest.raises(checkpoint.Interrupted):
+    with pytest.raises(checkpoint.Interrupted, match="stopped by SIGTERM after step 300 of 600"):
         run(case, out, observers=[signal_at(300, signal.SIGTERM)])
     resumed = run(case, out, resume=True)
     assert resumed.summary["resumed_from_step"] == 300
@@ -419,6 +430,10 @@ SPLIT = {
 
 @pytest.mark.parametrize("self_contact", [False, True])
 def test_ice_ice_contact_pushes_the_unbonded_half(self_contact):
+    """Measured: total momentum = impulse to 4e-16 (bound 1e-9); without self-contact the left half
+    gets 3e-29 of the impulse (bound 1e-9) and the halves end 0.30 rc apart; with it the left half
+    carries 53% of the impulse (bound 20%), the faces stay 1.0 rc apart (bound 0.5 rc) and the energy
+    balance error is 2.4e-4 (bound 1e-3)."""
     data = copy.deepcopy(SPLIT)
     data["contact"] = {"self_contact": self_contact}
     res = run(case_from_dict(data))
@@ -437,7 +452,7 @@ def test_ice_ice_contact_pushes_the_unbonded_half(self_contact):
         assert res.model.contact.self_distance == pytest.approx(rc)
         assert p_left < -0.2 * abs(impulse)  # the pushed half passed on a good share of its momentum
         assert gap < -0.5 * rc  # no node of one half went half a contact radius into the other
-        assert res.summary["energy_balance_error"] <= 0.01
+        assert res.summary["energy_balance_error"] <= 1e-3
         assert res.history["self_contact_energy"].max() > 0
 
 
@@ -466,3 +481,92 @@ def test_animate_and_figures_cli(tmp_path):
     path.write_text(dump_toml(data))
     assert main(["run", str(path), "--out", str(tmp_path / "nosnap"), "--quiet", "--no-figures"]) == 0
     assert main(["animate", str(tmp_path / "nosnap")]) == 2
+
+
+# --------------------------------------------------------------------------- default penalty and time-step guard
+
+
+def node_bond_stiffness(model) -> float:
+    """K = max_i sum_j V_j w_j c_ij / |xi_ij| (N/m^4), node by node over the real nodes' bonds (the
+    docs' definition, summed here in a plain loop over each node's family)."""
+    lat, b = model.lattice, model.bonds
+    st = lat.stencil
+    worst = 0.0
+    for iy, ix in zip(*np.nonzero(lat.real)):
+        c = b.c_table[b.initial_code[:, iy, ix]]
+        worst = max(worst, float(sum(c[k] * st.weight[k] * lat.volume / st.length[k] for k in range(st.size))))
+    return worst
+
+
+def test_default_penalty_is_the_documented_formula():
+    """docs/ice_loads.md: k = max(K, rho (4 v_a / d_c)^2) with d_c = dx / 2 and v_a the largest indenter
+    speed plus the sheet's initial speed plus the largest edge speed.  The slow impact (v_a = 2 m/s)
+    takes K; a disc at 1000 m/s takes the speed term (1.47e16 against K = 4.45e15 N/m^4).  K against
+    the docs' "about 18 E / delta^2" (the continuum sum of PMB): measured 0.861 x on the calibrated
+    isotropic lattice with partial volumes, 0.937 x for the ice polycrystal; both are lattice sums of
+    fixed constants, compared to 1e-3."""
+    model = build_model(case_from_dict(copy.deepcopy(IMPACT)))
+    contact, dx = model.contact, model.lattice.dx
+    K = node_bond_stiffness(model)
+    assert contact.distance == 0.5 * dx and contact.approach_speed == 2.0
+    assert contact.bond_stiffness == pytest.approx(K, rel=1e-12)
+    assert RHO * (4 * 2.0 / contact.distance) ** 2 < K and contact.stiffness == contact.bond_stiffness
+    assert not contact.stiffness_given
+    assert K / (18 * E / model.case.horizon**2) == pytest.approx(0.861, rel=1e-3)
+    data = copy.deepcopy(CRUSH)
+    data["indenter"][0]["velocity"] = [-1000.0, 0.0]
+    model = build_model(case_from_dict(data))
+    contact, K = model.contact, node_bond_stiffness(model)
+    v_a = 1000.0 + 1.0 + 1.0  # indenter + initial + edge
+    assert contact.approach_speed == pytest.approx(v_a, rel=1e-12)
+    speed_k = RHO * (4 * v_a / (0.5 * model.lattice.dx)) ** 2
+    assert speed_k > 2 * K and contact.stiffness == pytest.approx(speed_k, rel=1e-12)
+    assert K / (18 * E / model.case.horizon**2) == pytest.approx(0.937, rel=1e-3)
+
+
+def test_time_step_above_the_contact_bound_is_refused_before_any_work(tmp_path, capsys):
+    """With contact every node's stiffness is K + k, so the bound falls to sqrt(2 rho / (K + k)) (1/sqrt(2)
+    of the bonds' bound with the default k = K).  A dt between the two bounds is refused by ``icepd run``
+    (exit 2, naming contact.stiffness and solver.dt, no run directory); a dt just below it runs."""
+    from icepd.case import dump_toml
+
+    model = build_model(case_from_dict(copy.deepcopy(IMPACT)))
+    K = node_bond_stiffness(model)
+    bonds_bound = np.sqrt(2 * RHO / K)
+    bound = np.sqrt(2 * RHO / (K + model.contact.stiffness))
+    assert bound == pytest.approx(bonds_bound / np.sqrt(2), rel=1e-12)
+    assert model.stable_time_step() == pytest.approx(bound, rel=1e-12)
+    for factor, status in ((1.01, 2), (0.99, 0)):
+        data = copy.deepcopy(IMPACT)
+        data["solver"].update(dt=float(factor * bound), steps=20)
+        data["output"] = {"figures": False, "vtu": False}
+        path = tmp_path / f"dt{factor}.toml"
+        path.write_text(dump_toml(data))
+        out = tmp_path / f"run{factor}"
+        assert main(["run", str(path), "--out", str(out), "--quiet"]) == status
+        err = capsys.readouterr().err
+        if status == 2:
+            assert err.startswith("error: contact.stiffness:") and "solver.dt" in err, err
+            assert f"solver.dt <= {bound:.3g}" in err and not out.exists()
+        else:
+            assert (out / "summary.json").is_file()
+
+
+def test_body_moving_more_than_half_the_contact_distance_per_step_is_refused(capsys, tmp_path):
+    """An indenter must move less than d_c / 2 per step (or a node could be passed over).  With the
+    default penalty the stiffness bound is the stricter one (dt < d_c / (2 sqrt(2) v_a)), so the step
+    check shows with the softest penalty allowed, rho (2 v_a / d_c)^2: an indenter at 5e4 m/s with
+    dt = 6e-9 s (below that penalty's bound, 7.07e-9 s) moves 0.3 mm per step past d_c / 2 = 0.25 mm."""
+    from icepd.case import dump_toml
+
+    data = copy.deepcopy(IMPACT)
+    d_c, v_a = 0.5e-3, 5.0e4 + 2.0
+    data["indenter"][0]["velocity"] = [5.0e4, 0.0]
+    data["contact"] = {"stiffness": RHO * (2 * v_a / d_c) ** 2 * (1 + 1e-9)}
+    data["solver"].update(dt=6.0e-9)
+    path = tmp_path / "fast.toml"
+    path.write_text(dump_toml(data))
+    assert main(["run", str(path), "--out", str(tmp_path / "run"), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: solver.dt: indenter.0 moves") and "half the contact distance" in err, err
+    assert not (tmp_path / "run").exists()
