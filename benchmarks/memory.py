@@ -40,21 +40,13 @@ def _rss() -> int:
 
 
 def _peak() -> int:
-    """Peak resident memory of this process image (bytes): ``VmHWM`` of /proc/self/status.
+    """Peak resident memory of this process image (bytes): ``VmHWM`` where Linux has it
+    (:func:`icepd.studies.bench_setup.peak_rss`; not ``ru_maxrss``, which Linux carries over
+    an exec from the parent's image, so a probe started from a test session would report
+    the session's peak)."""
+    from icepd.studies.bench_setup import peak_rss
 
-    Not ``ru_maxrss``: Linux carries that over an exec from the parent's image, so a
-    probe started from a large process (a test session) would report the parent's peak.
-    """
-    try:
-        with open("/proc/self/status") as f:
-            for line in f:
-                if line.startswith("VmHWM:"):
-                    return int(line.split()[1]) * 1024  # kB
-    except OSError:
-        pass
-    import resource
-
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024  # kB on Linux
+    return peak_rss()[0]
 
 
 def probe(n: int, steps: int, vtu: bool = True) -> dict:

@@ -290,6 +290,7 @@ def best_of(results: list[dict]) -> dict:
             rec["speedup_vs_numpy"] = rec["numpy_ms_per_step"] / rec["ms_per_step"]
             rec["numpy_matches"] = all(c["numpy_matches"] for c in cands)
         rec["peak_rss_bytes"] = cands[0]["peak_rss_bytes"]
+        rec["peak_rss_source"] = cands[0].get("peak_rss_source", "ru_maxrss")
         bench_recs.append(rec)
     out["bench"] = bench_recs
     scal = [

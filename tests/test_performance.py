@@ -336,6 +336,7 @@ def test_bench_quick_json(capsys):
             "peak_rss_bytes",
         ):
             assert r[key] > 0, key
+        assert r["peak_rss_source"] in ("VmHWM", "ru_maxrss")
         assert r["numpy_matches"] and r["numpy_max_rel_diff"] < 1e-12
         assert r["bonds"] == r["bond_pairs"] * 2
         assert r["ms_per_step"] == pytest.approx(r["bonds"] / r["step_bond_updates_per_s"] * 1e3)
@@ -410,3 +411,38 @@ def test_fused_adr_sweep_equals_separate_passes(linear, monkeypatch):
         runs.append(solve_static(loaded, linear=linear, tolerance=0.0, max_iterations=60, check_every=20, quiet=True))
     assert np.array_equal(runs[0].u, runs[1].u) and np.any(runs[0].u != 0)
     assert np.array_equal(runs[0].history["residual"], runs[1].history["residual"])
+
+
+STATUS = """Name:\tpython3
+VmPeak:\t 1418380 kB
+VmSize:\t 1383220 kB
+VmHWM:\t  312544 kB
+VmRSS:\t  301912 kB
+"""
+
+
+def test_vm_hwm_parser():
+    from icepd.studies.bench_setup import vm_hwm_bytes
+
+    assert vm_hwm_bytes(STATUS) == 312544 * 1024
+    assert vm_hwm_bytes(STATUS.replace("VmHWM", "VmXXX")) is None  # no such line (not Linux): the caller falls back
+    with pytest.raises(ValueError, match="VmHWM: unexpected unit"):
+        vm_hwm_bytes("VmHWM:\t 12 MB\n")
+
+
+@pytest.mark.skipif(not Path("/proc/self/status").is_file(), reason="VmHWM is Linux's")
+def test_peak_memory_is_the_process_own_not_its_parents():
+    """A benchmark started from a large process reports its own peak: ``ru_maxrss`` carries the
+    parent's over the exec.  The parent here holds 300 MB more than the child ever touches
+    (a Python with NumPy: about 30-60 MB)."""
+    import subprocess
+    import sys
+
+    from icepd.studies.bench_setup import peak_rss
+
+    big = np.ones(300 * 2**20 // 8)  # 300 MB, touched
+    code = "from icepd.studies.bench_setup import peak_rss; print(*peak_rss())"
+    child = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
+    parent, source = peak_rss()
+    assert source == "VmHWM" and child[1] == "VmHWM"
+    assert parent > big.nbytes and int(child[0]) < 200 * 2**20

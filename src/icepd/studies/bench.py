@@ -19,7 +19,8 @@ repeats (the machine may be shared: the best run is the least disturbed):
   NumPy velocity Verlet), after checking that the reference kernel gives the
   numba forces on this model (``numpy_max_rel_diff``);
 - memory: ``bytes_per_bond`` = (bond arrays of the model + node arrays of
-  the dynamic solver) / directed bonds, and ``peak_rss_bytes``.
+  the dynamic solver) / directed bonds, and ``peak_rss_bytes`` (the process's peak resident
+  memory; ``peak_rss_source`` says where it was read: ``VmHWM`` on Linux, else ``ru_maxrss``).
 """
 
 from __future__ import annotations
@@ -41,7 +42,7 @@ from icepd.studies.bench_setup import (
     cores,
     cpu_name,
     forced_threads,
-    peak_rss_bytes,
+    peak_rss,
     time_dynamic,
     with_traction,
 )
@@ -202,8 +203,10 @@ def measure(
     rec.update(sizes)
     rec["bytes_per_bond"] = (sizes["bond_array_bytes"] + sizes["node_array_bytes"]) / directed
     rec["bond_state_bytes_per_bond"] = model.bonds.code.nbytes / directed
+    peak, peak_source = peak_rss()
     rec.update(
-        peak_rss_bytes=peak_rss_bytes(),
+        peak_rss_bytes=peak,
+        peak_rss_source=peak_source,
         numba_threads=numba.get_num_threads(),
         cpu=cpu_name(),
         cores=cores(),
@@ -296,8 +299,10 @@ def _cell(rec: dict, key: str, fmt: str) -> str:
 
 
 def table(recs: list[dict]) -> str:
-    """Markdown table of benchmark records."""
-    head = "| " + " | ".join(c[0] for c in COLUMNS) + " |"
+    """Markdown table of benchmark records; the peak memory column names its source (``VmHWM``, ``ru_maxrss``)."""
+    sources = sorted({r["peak_rss_source"] for r in recs if "peak_rss_source" in r})
+    names = [f"{c[0]} ({', '.join(sources)})" if c[1] == "peak_rss_bytes" and sources else c[0] for c in COLUMNS]
+    head = "| " + " | ".join(names) + " |"
     rule = "|" + "|".join("---:" for _ in COLUMNS) + "|"
     rows = ["| " + " | ".join(_cell(r, k, f) for _, k, f in COLUMNS) + " |" for r in recs]
     return "\n".join([head, rule] + rows)

@@ -50,9 +50,32 @@ def cores() -> int:
         return os.cpu_count() or 1
 
 
-def peak_rss_bytes() -> int:
+def vm_hwm_bytes(status: str) -> int | None:
+    """The ``VmHWM`` line (kB) of a Linux ``/proc/PID/status`` text, in bytes; None without one."""
+    for line in status.splitlines():
+        if line.startswith("VmHWM:"):
+            value, unit = line.split()[1:3]
+            if unit != "kB":
+                raise ValueError(f"VmHWM: unexpected unit {unit!r} in /proc/self/status")
+            return int(value) * 1024
+    return None
+
+
+def peak_rss() -> tuple[int, str]:
+    """This process's peak resident memory (bytes) and where it was read: ``"VmHWM"`` (Linux,
+    ``/proc/self/status``: the peak of this process image) or ``"ru_maxrss"`` elsewhere.
+
+    Not ``ru_maxrss`` where ``VmHWM`` exists: Linux carries ``ru_maxrss`` over an exec from
+    the parent's image, so a benchmark started from a large process (a test session)
+    would report the parent's peak."""
+    try:
+        peak = vm_hwm_bytes(Path("/proc/self/status").read_text())
+    except OSError:
+        peak = None
+    if peak is not None:
+        return peak, "VmHWM"
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-    return int(rss if sys.platform == "darwin" else rss * 1024)
+    return int(rss if sys.platform == "darwin" else rss * 1024), "ru_maxrss"  # bytes on macOS, kB elsewhere
 
 
 @contextmanager
