@@ -154,9 +154,14 @@ def test_jobs_answered_in_order_and_start_background(tmp_path):
 
 def test_hung_process_is_not_waited_for(monkeypatch):
     """A process that never answers: the ready wait gives up after its timeout, a job after
-    JOB_TIMEOUT (the process is killed; the caller then does the work itself)."""
-    import time
+    JOB_TIMEOUT, and the process is killed (the caller then does the work itself).  No wall
+    clock: the waits are the timeouts ``select`` was given, and the process sleeping 60 s must
+    end killed (by SIGKILL), not by itself after its sleep."""
+    import signal
 
+    waits = []
+    real_select = process.select.select
+    monkeypatch.setattr(process.select, "select", lambda r, w, x, t: waits.append(t) or real_select(r, w, x, t))
     proc = BackgroundProcess(
         subprocess.Popen(
             [sys.executable, "-c", "import time; time.sleep(60)"],
@@ -165,15 +170,15 @@ def test_hung_process_is_not_waited_for(monkeypatch):
             bufsize=0,
         )
     )
-    t0 = time.perf_counter()
     assert proc.wait_ready(timeout=0.3) is False
+    assert waits == [0.3] and proc.usable  # not ready yet is not a failure
     monkeypatch.setattr(process, "JOB_TIMEOUT", 0.3)
     assert proc.submit("figures", {}, "nowhere", 1.0, 1.0, "")
     with pytest.raises(BackgroundError, match="did not answer|never became ready"):
         proc.result()
-    assert time.perf_counter() - t0 < 5.0
+    assert waits == [0.3, 0.3] and not proc.usable
+    assert proc.proc.wait(timeout=30) == -signal.SIGKILL
     proc.close(wait=True)
-    assert proc.proc.returncode is not None
 
 
 def test_no_background_process_for_a_large_run():

@@ -7,22 +7,41 @@ from pathlib import Path
 
 import numpy as np
 
-from icepd.kernels import bond_force, jit
+from icepd.kernels import jit
 from icepd.kernels.bond_state import first_seen_classes
 from icepd.kernels.cache import compiled_kernels
 
+NONLINEAR_RUN = """
+import sys
+from icepd.case import load_case
+from icepd.kernels import bond_force
+from icepd.model import build_model
+from icepd.solvers import solve_dynamic
+
+case = load_case(sys.argv[1], ["grid.nx=20", "grid.ny=20"])
+solve_dynamic(build_model(case), dt=case.solver.dt, steps=3, linear=False, quiet=True)
+print(len(bond_force.PAIR_SWEEPS[False].signatures), len(bond_force.PAIR_SWEEPS[True].signatures))
+"""
+
 
 def test_nonlinear_run_compiles_only_the_nonlinear_pair_kernel(tmp_path):
-    from icepd.case import load_case
-    from icepd.model import build_model
-    from icepd.solvers import solve_dynamic
+    """In a process of its own on an empty cache (``NUMBA_CACHE_DIR``): in this one other tests
+    may have compiled or loaded the linear law already, and the check could not fail."""
+    import os
+    import subprocess
+    import sys
 
-    case = load_case("cases/fracture.toml", ["grid.nx=20", "grid.ny=20"])
-    model = build_model(case)
-    linear_before = len(bond_force.PAIR_SWEEPS[True].signatures)
-    solve_dynamic(model, dt=case.solver.dt, steps=3, linear=False, quiet=True)
-    assert bond_force.PAIR_SWEEPS[False].signatures
-    assert len(bond_force.PAIR_SWEEPS[True].signatures) == linear_before  # the linear law was not compiled
+    case = Path(__file__).resolve().parents[1] / "cases" / "fracture.toml"
+    out = subprocess.run(
+        [sys.executable, "-c", NONLINEAR_RUN, str(case)],
+        env=dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache")),
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    nonlinear, linear = map(int, out.stdout.split())
+    assert nonlinear >= 1  # the law the run uses ...
+    assert linear == 0  # ... and not the other one
 
 
 def _reference_classes(c, s0, kind, alive):
