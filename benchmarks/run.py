@@ -365,6 +365,22 @@ def cold_start(say, rounds: int, cpu_name: str | None = None) -> int:
     return 0
 
 
+def entry_points(say, runs: int) -> int:
+    """The entry points' targets in ``runs`` alternating rounds (:mod:`benchmarks.entry_points`):
+    the warm main job, ``icepd.run()`` with and without its background process, the contact
+    step against the plain one; writes ``benchmarks/entry_points.json``."""
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    import entry_points as ep
+
+    res = ep.measure(runs=runs, say=say)
+    res["command"] = f"python benchmarks/run.py --entry-points --passes {runs}"
+    out = ROOT / "benchmarks" / "entry_points.json"
+    out.write_text(json.dumps(res, indent=2) + "\n")
+    print(ep.table(res))
+    print(f"written {out}")
+    return 0
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help="small sizes (smoke test)")
@@ -388,6 +404,13 @@ def main(argv=None) -> int:
         help="only icepd run cases/fracture.toml from an empty "
         "numba cache, then warm (benchmarks/cold_start.py; writes benchmarks/cold_start.json)",
     )
+    ap.add_argument(
+        "--entry-points",
+        action="store_true",
+        help="only the entry points' targets in --passes alternating rounds (default 6): the warm main job, "
+        "icepd.run() with and without its background process, the contact step against the plain step "
+        "(benchmarks/entry_points.py; writes benchmarks/entry_points.json)",
+    )
     ap.add_argument("--cpu-name", help="--cold-start: numba compiles for this CPU (NUMBA_CPU_NAME; haswell = AVX2)")
     args = ap.parse_args(argv)
     say = lambda msg: print(msg, file=sys.stderr, flush=True)  # noqa: E731
@@ -395,6 +418,8 @@ def main(argv=None) -> int:
         return memory_scaling(say)
     if args.cold_start:
         return cold_start(say, max(1, args.passes), args.cpu_name)
+    if args.entry_points:
+        return entry_points(say, args.passes if args.passes > 1 else 6)
 
     passes = []
     for k in range(max(1, args.passes)):

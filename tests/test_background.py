@@ -187,3 +187,30 @@ def test_no_background_process_for_a_large_run():
     root = Path(__file__).resolve().parents[1]
     big = icepd.load_case(root / "cases" / "fracture.toml", ["grid.nx=6000", "grid.ny=6000"])
     assert background.start_background(big, figures=True) is None
+
+
+def test_python_run_starts_and_closes_its_own_background_process(tmp_path, monkeypatch):
+    """``icepd.run()`` from Python draws the figures in a background process of its own, as
+    ``icepd run`` does, and closes it before it returns; ``background=None``: none started."""
+    import icepd
+
+    case_file = tmp_path / "tiny.toml"
+    case_file.write_text(TINY_DYNAMIC)
+    case = icepd.load_case(case_file)
+    started, answered = [], []
+    start, result = BackgroundProcess.start, BackgroundProcess.result
+    monkeypatch.setattr(
+        BackgroundProcess, "start", staticmethod(lambda **kw: started.append(start(**kw)) or started[-1])
+    )
+    monkeypatch.setattr(BackgroundProcess, "result", lambda self: answered.append(result(self)) or answered[-1])
+    icepd.run(case, tmp_path / "api")
+    assert sorted(p.name for p in (tmp_path / "api").glob("*.png")) == PNGS
+    if process.usable_cores() >= 2:
+        assert len(started) == 1 and started[0] is not None
+        drawn = [a for a in answered if isinstance(a, list)]  # (another answer: a kernel warm-up's)
+        assert len(drawn) == 1 and sorted(Path(p).name for p in drawn[0]) == PNGS
+        assert started[0].proc.stdin.closed and started[0].proc.wait(timeout=30) == 0  # closed: it exits
+    started.clear()
+    icepd.run(case, tmp_path / "none", background=None)
+    icepd.run(case, None)  # nothing to draw, a warm cache: nothing for a background process to do
+    assert started == [] and sorted(p.name for p in (tmp_path / "none").glob("*.png")) == PNGS

@@ -57,6 +57,20 @@ def start_background(case, figures: bool) -> BackgroundProcess | None:
     return BackgroundProcess.start(figures=figures)
 
 
+def start_for_run(case, figures: bool) -> BackgroundProcess | None:
+    """The background process :func:`icepd.driver.runner.run` starts for itself when its caller gave
+    none (``icepd.run()`` from Python): as :func:`start_background`, but only when there is work
+    for it in this run, the figures (``figures``) or the warm-up of a cold cache (given to it at
+    once, :func:`icepd.driver.warm_up.start_warm_up`).  The caller closes it."""
+    from icepd.driver.warm_up import needs_warm_up, start_warm_up
+
+    if not (figures or needs_warm_up(case)):
+        return None
+    background = start_background(case, figures)
+    start_warm_up(case, background)
+    return background
+
+
 def figure_writer(background: BackgroundProcess | None) -> Callable:
     """The ``figures`` callback of :func:`icepd.output.run_dir.write_run`: the figures are drawn
     by ``background`` while the run writes its other files, or by this process when there is

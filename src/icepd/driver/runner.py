@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from icepd.case import Case, CaseError
-from icepd.driver.background import figure_writer
+from icepd.driver.background import figure_writer, start_for_run
 from icepd.driver.solve import SOLVE
 from icepd.driver.warm_up import finish_warm_up
 from icepd.kernels.jit_time import jit_seconds, start_recording
@@ -74,6 +74,10 @@ def bond_classes(model: Model) -> list[dict]:
     ]
 
 
+#: ``run(background=AUTO)``: the run starts its own background process where it helps
+AUTO = "auto"
+
+
 def run(
     case: Case,
     out: str | Path | None = None,
@@ -83,7 +87,7 @@ def run(
     model: Model | None = None,
     figures: bool = True,
     resume: bool = False,
-    background=None,
+    background=AUTO,
 ) -> Result:
     """Run ``case``; write a run directory to ``out`` when given.  Returns a :class:`Result`.
 
@@ -95,7 +99,10 @@ def run(
     ``background`` (an :class:`icepd.driver.process.BackgroundProcess`) draws the figures
     while the other files are written, and, given the ``"warm_up"`` job, compiles the
     node kernels on a cold cache while this process compiles the force kernel
-    (:mod:`icepd.driver.warm_up`; the wait for it counts as ``compile_seconds``).
+    (:mod:`icepd.driver.warm_up`; the wait for it counts as ``compile_seconds``).  By
+    default (:data:`AUTO`, ``icepd.run()`` from Python) the run starts one itself when it
+    has figures to draw or a cold cache to warm up (:func:`icepd.driver.background.start_for_run`)
+    and closes it before it returns; ``background=None``: none.
 
     The summary's ``compile_seconds`` is the wall time numba spent compiling
     kernels, or loading them from its cache, during this call and while
@@ -104,6 +111,18 @@ def run(
     """
     start_recording()
     t0 = time.perf_counter()
+    own = None
+    if background is AUTO:  # before the model build: the process imports and compiles meanwhile
+        background = own = start_for_run(case, out is not None and figures and case.output.figures)
+    try:
+        return _run(case, out, quiet, observers, model, figures, resume, background, t0)
+    finally:
+        if own is not None:
+            own.close()
+
+
+def _run(case, out, quiet, observers, model, figures, resume, background, t0) -> Result:
+    """:func:`run`'s work, ``t0`` its start (``time.perf_counter``)."""
     # a model built by the caller: its build (and compile) time counts as this run's
     built_before = (
         (getattr(model, "build_seconds", 0.0), getattr(model, "build_compile_seconds", 0.0))
