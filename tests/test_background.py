@@ -154,9 +154,14 @@ def test_jobs_answered_in_order_and_start_background(tmp_path):
 
 def test_hung_process_is_not_waited_for(monkeypatch):
     """A process that never answers: the ready wait gives up after its timeout, a job after
-    JOB_TIMEOUT (the process is killed; the caller then does the work itself)."""
-    import time
+    JOB_TIMEOUT, and the process is killed (the caller then does the work itself).  No wall
+    clock: the waits are the timeouts ``select`` was given, and the process sleeping 60 s must
+    end killed (by SIGKILL), not by itself after its sleep."""
+    import signal
 
+    waits = []
+    real_select = process.select.select
+    monkeypatch.setattr(process.select, "select", lambda r, w, x, t: waits.append(t) or real_select(r, w, x, t))
     proc = BackgroundProcess(
         subprocess.Popen(
             [sys.executable, "-c", "import time; time.sleep(60)"],
@@ -165,15 +170,15 @@ def test_hung_process_is_not_waited_for(monkeypatch):
             bufsize=0,
         )
     )
-    t0 = time.perf_counter()
     assert proc.wait_ready(timeout=0.3) is False
+    assert waits == [0.3] and proc.usable  # not ready yet is not a failure
     monkeypatch.setattr(process, "JOB_TIMEOUT", 0.3)
     assert proc.submit("figures", {}, "nowhere", 1.0, 1.0, "")
     with pytest.raises(BackgroundError, match="did not answer|never became ready"):
         proc.result()
-    assert time.perf_counter() - t0 < 5.0
+    assert waits == [0.3, 0.3] and not proc.usable
+    assert proc.proc.wait(timeout=30) == -signal.SIGKILL
     proc.close(wait=True)
-    assert proc.proc.returncode is not None
 
 
 def test_no_background_process_for_a_large_run():
@@ -182,3 +187,30 @@ def test_no_background_process_for_a_large_run():
     root = Path(__file__).resolve().parents[1]
     big = icepd.load_case(root / "cases" / "fracture.toml", ["grid.nx=6000", "grid.ny=6000"])
     assert background.start_background(big, figures=True) is None
+
+
+def test_python_run_starts_and_closes_its_own_background_process(tmp_path, monkeypatch):
+    """``icepd.run()`` from Python draws the figures in a background process of its own, as
+    ``icepd run`` does, and closes it before it returns; ``background=None``: none started."""
+    import icepd
+
+    case_file = tmp_path / "tiny.toml"
+    case_file.write_text(TINY_DYNAMIC)
+    case = icepd.load_case(case_file)
+    started, answered = [], []
+    start, result = BackgroundProcess.start, BackgroundProcess.result
+    monkeypatch.setattr(
+        BackgroundProcess, "start", staticmethod(lambda **kw: started.append(start(**kw)) or started[-1])
+    )
+    monkeypatch.setattr(BackgroundProcess, "result", lambda self: answered.append(result(self)) or answered[-1])
+    icepd.run(case, tmp_path / "api")
+    assert sorted(p.name for p in (tmp_path / "api").glob("*.png")) == PNGS
+    if process.usable_cores() >= 2:
+        assert len(started) == 1 and started[0] is not None
+        drawn = [a for a in answered if isinstance(a, list)]  # (another answer: a kernel warm-up's)
+        assert len(drawn) == 1 and sorted(Path(p).name for p in drawn[0]) == PNGS
+        assert started[0].proc.stdin.closed and started[0].proc.wait(timeout=30) == 0  # closed: it exits
+    started.clear()
+    icepd.run(case, tmp_path / "none", background=None)
+    icepd.run(case, None)  # nothing to draw, a warm cache: nothing for a background process to do
+    assert started == [] and sorted(p.name for p in (tmp_path / "none").glob("*.png")) == PNGS
