@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -164,13 +165,22 @@ def test_participants_are_named_by_class():
 
 
 def test_periodic_checkpoints_by_steps_and_seconds(tmp_path):
+    """Every N steps; by wall time on a fake clock: due once ``seconds`` passed since the start or the
+    last write (exactly at the boundary too), not before."""
     case = small_case("solver.checkpoint_every=100")
     ckpt = for_run(tmp_path / "r", case)
     assert [s for s in range(1, 400) if ckpt.due(s)] == [100, 200, 300]
-    timed = checkpoint.Checkpointer(tmp_path / "x.h5", seconds=0.05)
+    now = [10.0]
+    timed = checkpoint.Checkpointer(tmp_path / "x.h5", seconds=5.0, clock=lambda: now[0])
+    now[0] = 14.99
     assert not timed.due(1)
-    time.sleep(0.06)
+    now[0] = 15.0
     assert timed.due(2)
+    timed.write(2, 10, arrays={}, scalars={}, history={})  # the interval starts again at the write
+    now[0] = 19.0
+    assert not timed.due(3)
+    now[0] = 20.5
+    assert timed.due(4) and timed.written == 1
 
 
 def test_resume_refusals(tmp_path, capsys):
@@ -254,38 +264,214 @@ def test_sweep_run_resumes_from_checkpoint(tmp_path):
     assert_same_results(tmp_path / "straight", run_dir)
 
 
-def test_sigterm_to_icepd_run_resumes_to_the_same_result(tmp_path):
-    """`icepd run` killed by SIGTERM halfway (after its first checkpoint) exits 3 with the resume
-    command; `icepd run --resume` then gives the uninterrupted run's result.h5."""
-    case = small_case("solver.steps=1200", "solver.history_every=50", "solver.checkpoint_every=50")
+_DUE = checkpoint.Checkpointer.due
+
+
+def signal_after_step(step: int, signum: int):
+    """A ``Checkpointer.due`` that, asked after step ``step``, sends ``signum`` to this process (through
+    the operating system) and waits until the handler has run: the stop comes after that step in every
+    run, however fast the machine, where a parent polling a child may signal one already done.  Only
+    inside ``Checkpointer.signals`` (a run with a run directory), where the handler is installed."""
+
+    def due(self, k):
+        if k == step and self.stop_signal is None:
+            os.kill(os.getpid(), signum)
+            while self.stop_signal is None:
+                time.sleep(0.001)
+        return _DUE(self, k)
+
+    return due
+
+
+#: a child process ``icepd run ARGS`` that stops itself after step STEP by signal SIGNUM (argv[1:3])
+TESTS = str(Path(__file__).resolve().parent)
+SELF_SIGNAL = (
+    f"import sys; sys.path.insert(0, {TESTS!r}); from test_checkpoint import signal_after_step; "
+    "from icepd.solvers.checkpoint import Checkpointer; from icepd.cli import main; "
+    "Checkpointer.due = signal_after_step(int(sys.argv[1]), int(sys.argv[2])); sys.exit(main(sys.argv[3:]))"
+)
+
+
+def icepd_run(args: list, cwd: Path, stop_after: tuple[int, int] | None = None) -> subprocess.CompletedProcess:
+    """``icepd run ARGS`` in a child process; with ``stop_after = (step, signum)`` it signals itself
+    after that step (:func:`signal_after_step`)."""
+    head = ["-c", SELF_SIGNAL, str(stop_after[0]), str(int(stop_after[1]))] if stop_after else ["-m", "icepd.cli"]
+    return subprocess.run(
+        [sys.executable, *head, "run", *map(str, args)], cwd=cwd, capture_output=True, text=True, timeout=600
+    )
+
+
+def check_killed_and_resumed(case, tmp_path: Path, stop_after: tuple[int, int]) -> Path:
+    """`icepd run` of ``case`` stopped by a signal after step ``stop_after[0]`` exits 3 with the resume
+    command and a checkpoint of that step; `icepd run --resume` completes it.  Returns its directory."""
     case_file = tmp_path / "small.toml"
     case_file.write_text(case.to_toml())
     out = tmp_path / "killed"
-    cli = [sys.executable, "-m", "icepd.cli", "run"]
-    proc = subprocess.Popen(
-        [*cli, str(case_file), "--out", str(out), "--quiet", "--no-figures"],
-        cwd=tmp_path,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
-    deadline = time.monotonic() + 120
-    while not checkpoint.has_checkpoint(out) and proc.poll() is None and time.monotonic() < deadline:
-        time.sleep(0.005)
-    proc.send_signal(signal.SIGTERM)
-    _, err = proc.communicate(timeout=120)
-    assert proc.returncode == checkpoint.EXIT_INTERRUPTED, err
-    assert f"resume with: icepd run --resume {out}" in err and "Traceback" not in err
-    step = checkpoint.read_meta(checkpoint.checkpoint_path(out))["step"]
-    assert 50 <= step < 1200 and not out.exists()
-    done = subprocess.run(
-        [*cli, "--resume", str(out), "--quiet", "--no-figures"],
-        cwd=tmp_path,
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
+    killed = icepd_run([case_file, "--out", out, "--quiet", "--no-figures"], tmp_path, stop_after)
+    assert killed.returncode == checkpoint.EXIT_INTERRUPTED, killed.stderr
+    assert f"resume with: icepd run --resume {out}" in killed.stderr and "Traceback" not in killed.stderr
+    assert checkpoint.read_meta(checkpoint.checkpoint_path(out))["step"] == stop_after[0] and not out.exists()
+    done = icepd_run(["--resume", out, "--quiet", "--no-figures"], tmp_path)
     assert done.returncode == 0, done.stderr
     assert not checkpoint.checkpoint_dir(out).exists()
-    run(icepd.load_case(case_file), tmp_path / "straight")
+    return out
+
+
+def test_sigterm_to_icepd_run_resumes_to_the_same_result(tmp_path):
+    """`icepd run` stopped by SIGTERM after step 600 (checkpoints every 50 steps before) exits 3 with the
+    resume command; `icepd run --resume` then gives the uninterrupted run's result.h5."""
+    case = small_case("solver.steps=1200", "solver.history_every=50", "solver.checkpoint_every=50")
+    out = check_killed_and_resumed(case, tmp_path, (600, signal.SIGTERM))
+    run(case, tmp_path / "straight")
     assert assert_same_results(tmp_path / "straight", out) > 30
+
+
+# ------------------------------------------------------------------ quasi-static runs
+
+QS_CASE = ROOT / "cases" / "center_crack.toml"
+# 30 x 60 nodes, 20 load steps: the first bonds break in step 9 (unstably), the peak and the crack's run
+# through the plate come in step 11 (complete failure there with cascade = global, in step 15 with local)
+QS_SMALL = ["grid.nx=30", "grid.ny=60", "solver.load_steps=20", "output.figures=false", "output.vtu=false"]
+
+
+def qs_case(*extra):
+    return icepd.load_case(QS_CASE, [*QS_SMALL, *extra])
+
+
+def comparable_summary(run_dir: Path) -> dict:
+    """summary.json less what differs between any two runs (times, rates) and the resume's own entry."""
+    s = json.loads((run_dir / "summary.json").read_text())
+    timing = {k for k in s if "seconds" in k or "per_second" in k} | {"thread_steps", "resumed_from_step"}
+    return {k: v for k, v in s.items() if k not in timing}
+
+
+def assert_same_quasistatic_runs(straight, resumed, a: Path, b: Path) -> None:
+    """Two quasi-static runs: the same result.h5 (u, damage, the history and path, snapshots), summary
+    (but times) and bond codes, bit for bit."""
+    assert assert_same_results(a, b) > 30
+    assert comparable_summary(a) == comparable_summary(b)
+    assert np.array_equal(straight.model.bonds.code, resumed.model.bonds.code)
+    assert straight.history.keys() == resumed.history.keys()
+    for key, values in straight.history.items():
+        assert np.array_equal(values, resumed.history[key]), key
+
+
+@pytest.mark.parametrize("cascade", ["global", "local"])
+def test_quasistatic_run_resumes_bit_for_bit(tmp_path, monkeypatch, cascade):
+    """Stopped by SIGINT after load step 5 (before any bond broke; checkpoints every 4 steps) and by
+    SIGTERM after step 10 (after the first unstable failures, before the peak), resumed twice: the same
+    result, summary and bond codes as the uninterrupted run, for both cascades."""
+    case = qs_case(f"solver.cascade={cascade}", "solver.checkpoint_every=4", "solver.snapshot_every=5")
+    straight = run(case, tmp_path / "straight")
+    assert straight.summary["broken_bonds"] > 0 and straight.summary["unstable_steps"]
+    assert straight.summary["steps_done"] > 10
+    out = tmp_path / "stopped"
+    monkeypatch.setattr(checkpoint.Checkpointer, "due", signal_after_step(5, signal.SIGINT))
+    with pytest.raises(checkpoint.Interrupted) as stop:
+        run(case, out)
+    assert stop.value.step == 5 and stop.value.steps == 20 and not out.exists()
+    monkeypatch.setattr(checkpoint.Checkpointer, "due", signal_after_step(10, signal.SIGTERM))
+    with pytest.raises(checkpoint.Interrupted):
+        run(case, out, resume=True)
+    saved = checkpoint.load(checkpoint.checkpoint_path(out))
+    assert saved.step == 10 and saved.history["broken_interior"][-1] > 0  # the codes are part of the state
+    assert saved.parts["stiffness"]["factor_alive"] is not None
+    monkeypatch.undo()
+    resumed = run(case, out, resume=True)
+    assert resumed.summary["resumed_from_step"] == 10
+    assert not checkpoint.checkpoint_dir(out).exists()
+    assert_same_quasistatic_runs(straight, resumed, tmp_path / "straight", out)
+    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL
+
+
+def test_sigterm_to_quasistatic_icepd_run_resumes_to_the_same_bits(tmp_path):
+    """`icepd run` of a quasi-static case stopped by SIGTERM after load step 10 (bonds broken) exits 3;
+    `icepd run --resume` gives the uninterrupted run's result.h5 and summary bit for bit."""
+    case = qs_case()
+    out = check_killed_and_resumed(case, tmp_path, (10, signal.SIGTERM))
+    straight = run(case, tmp_path / "straight")
+    resumed = json.loads((out / "summary.json").read_text())
+    assert resumed["resumed_from_step"] == 10 and resumed["peak_step"] > 10
+    assert assert_same_results(tmp_path / "straight", out) > 30
+    assert comparable_summary(tmp_path / "straight") == comparable_summary(out)
+    assert straight.summary["broken_bonds"] == resumed["broken_bonds"] > 0
+
+
+def test_quasistatic_runs_repeat_bit_for_bit():
+    """The refactor schedule counts work, not seconds: two runs give the same bits (they differed at
+    ~1e-9 with the timed schedule) and the same factorisations."""
+    a, b = run(qs_case()), run(qs_case())
+    assert a.summary["factorisations"] == b.summary["factorisations"] > 1
+    assert np.array_equal(a.u, b.u)
+    assert all(np.array_equal(a.history[k], b.history[k]) for k in a.history)
+
+
+def flip_bytes(path: Path, member: str, count: int = 8) -> None:
+    """Invert ``count`` bytes in the middle of dataset ``member``'s stored data (on disk, as damage)."""
+    with h5py.File(path, "r") as f:
+        d = f[member]
+        offset = d.id.get_chunk_info(0).byte_offset if d.chunks else d.id.get_offset()
+        size = d.id.get_storage_size()
+    start = offset + max(0, size // 2 - count // 2)
+    with open(path, "r+b") as fh:
+        fh.seek(start)
+        data = fh.read(count)
+        fh.seek(start)
+        fh.write(bytes(b ^ 0xFF for b in data))
+
+
+@pytest.fixture(scope="module")
+def stopped_qs_run(tmp_path_factory):
+    """A quasi-static run stopped after load step 6: its run directory (with a checkpoint)."""
+    out = tmp_path_factory.mktemp("qs") / "stopped"
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(checkpoint.Checkpointer, "due", signal_after_step(6, signal.SIGTERM))
+        with pytest.raises(checkpoint.Interrupted):
+            run(qs_case(), out)
+    return out
+
+
+def _damage_u(path):  # 8 flipped bytes in the displacements (HDF5's checksum sees it)
+    flip_bytes(path, "arrays/unit_u")
+
+
+def _damage_scalar(path):  # a flipped byte in a 0-d dataset, which has no HDF5 checksum (the digest sees it)
+    flip_bytes(path, "scalars/dissipated", 1)
+
+
+def _truncate(path):
+    path.write_bytes(path.read_bytes()[: path.stat().st_size // 2])
+
+
+def _old_version(path):
+    with h5py.File(path, "r+") as f:
+        f.attrs["format_version"] = 1
+
+
+@pytest.mark.parametrize(
+    "damage, says",
+    [
+        (_damage_u, "damaged checkpoint"),
+        (_damage_scalar, "do not match their digest"),
+        (_truncate, "damaged or truncated"),
+        (_old_version, "checkpoint format 1 (written by icepd"),
+    ],
+)
+def test_damaged_checkpoint_is_bad_input(stopped_qs_run, tmp_path, capsys, damage, says):
+    """A damaged, truncated or other-version checkpoint: `icepd run --resume` exits 2 naming the file,
+    what is wrong and what to do, without a traceback; :func:`checkpoint.load` raises CheckpointError."""
+    import shutil
+
+    out = tmp_path / "run"
+    shutil.copytree(checkpoint.checkpoint_dir(stopped_qs_run), checkpoint.checkpoint_dir(out))
+    path = checkpoint.checkpoint_path(out)
+    checkpoint.load(path)  # the copy is whole
+    damage(path)
+    with pytest.raises(checkpoint.CheckpointError, match=re.escape(says)):
+        checkpoint.load(path)
+    assert main(["run", "--resume", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert str(path) in err and says in err, err
+    assert f"--out {out} --overwrite" in err and "without --resume" in err
+    assert "Traceback" not in err and "internal error" not in err
+    assert not out.exists()

@@ -156,8 +156,9 @@ def cmd_run(args) -> int:
         check_time_step(model, case.solver.dt)
     _announce_compile(args.quiet, case)
     if args.resume and not args.quiet:
-        step = checkpoint.read_meta(checkpoint.checkpoint_path(out))["step"]
-        print(f"resuming {out} after step {step} of {case.solver.steps}", file=sys.stderr, flush=True)
+        meta = checkpoint.read_meta(checkpoint.checkpoint_path(out))
+        unit = "load step" if case.solver.kind == "quasistatic" else "step"
+        print(f"resuming {out} after {unit} {meta['step']} of {meta['steps']}", file=sys.stderr, flush=True)
     try:
         result = run(
             case,

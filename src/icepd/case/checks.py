@@ -135,14 +135,22 @@ def _check_consistency(case: Case) -> None:
         _check_quasistatic(case)
     if s.kind == "static" and (s.checkpoint_every or s.checkpoint_seconds):
         key = "checkpoint_every" if s.checkpoint_every else "checkpoint_seconds"
-        raise CaseError(f"solver.{key}: checkpoints are written by dynamic runs only (solver.kind = 'dynamic')")
+        raise CaseError(
+            f"solver.{key}: checkpoints are written by dynamic and quasi-static runs only "
+            "(solver.kind = 'dynamic' or 'quasistatic'); a static run has none"
+        )
     if s.kind == "static" and s.precision == "float32" and s.tolerance < 1e-5:
         raise CaseError(
             f"solver.tolerance: {s.tolerance:g} is below what float32 ADR reaches (its residual "
             "stalls near 3e-6); use solver.tolerance >= 1e-5 or solver.precision = 'float64'"
         )
-    if s.kind == "static" and not any(bc.type in ("traction", "force") for bc in case.bc):
-        raise CaseError("bc: solver.kind = 'static' needs a load: add a [[bc]] with type = 'traction' or 'force'")
+    if s.kind == "static" and not any(
+        bc.type in ("traction", "force") or (bc.type == "displacement" and bc.value) for bc in case.bc
+    ):
+        raise CaseError(
+            "bc: solver.kind = 'static' needs a load: add a [[bc]] with type = 'traction' or 'force', "
+            "or type = 'displacement' with a non-zero value"
+        )
     if m.model == "ice":
         if case.grains is None:
             raise CaseError("grains: material.model = 'ice' needs a [grains] table")
@@ -210,9 +218,6 @@ def _check_quasistatic(case: Case) -> None:
             "solver.precision: quasi-static runs solve in float64 (sparse factorisation); "
             "omit solver.precision or set 'float64'"
         )
-    if s.checkpoint_every or s.checkpoint_seconds:
-        key = "checkpoint_every" if s.checkpoint_every else "checkpoint_seconds"
-        raise CaseError(f"solver.{key}: checkpoints are written by dynamic runs only (solver.kind = 'dynamic')")
     for i, bc in enumerate(case.bc):
         if bc.type == "velocity":
             raise CaseError(

@@ -160,13 +160,15 @@ class SolverSpec:
         0,
         kind=int,
         check=_non_negative,
-        doc="dynamic: write a restart file every N steps (0: not by steps; docs/getting-started.md, 'Long runs')",
+        doc="dynamic and quasistatic: write a restart file every N time steps or load steps (0: not by "
+        "steps; docs/getting-started.md, 'Long runs')",
     )
     checkpoint_seconds: float = _spec(
         0.0,
         kind=NUM,
         check=_non_negative,
-        doc="dynamic: write a restart file every S seconds of wall time (0: not by time)",
+        doc="dynamic and quasistatic: write a restart file every S seconds of wall time, after the step "
+        "then running (0: not by time)",
     )
     load_steps: int = _spec(
         50,

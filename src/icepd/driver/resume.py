@@ -9,8 +9,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from icepd.solvers.checkpoint import Checkpointer, checkpoint_path
-from icepd.solvers.checkpoint_file import load, read_meta
+from icepd.solvers.checkpoint import Checkpointer, checkpoint_dir, checkpoint_path
+from icepd.solvers.checkpoint_file import CheckpointError, load, verified_meta
 
 #: the case keys a resumed run may change
 RESUME_MAY_CHANGE = ("solver.checkpoint_every", "solver.checkpoint_seconds")
@@ -82,9 +82,9 @@ def resume_case(run_dir: str | Path, case_file: str | Path | None = None, overri
             "directory that was passed to --out"
         )
     try:
-        meta = read_meta(path)
-    except (OSError, ValueError) as exc:
-        raise CaseError(f"--resume {run_dir}: cannot read the checkpoint {path}: {exc}") from None
+        meta = verified_meta(path)  # a damaged file is refused here, before the model is built
+    except CheckpointError as exc:
+        raise unusable(run_dir, exc) from None
     stored = saved_case(meta)
     if case_file is None:
         given, where = saved_case(meta, overrides), "with --set"
@@ -116,12 +116,27 @@ def for_run(run_dir: str | Path, case, resume: bool = False) -> Checkpointer:
     if resume:
         if not path.is_file():
             raise CaseError(f"resume: no checkpoint of {run_dir} ({path} not found)")
-        state = load(path)
+        try:
+            state = load(path)
+        except CheckpointError as exc:
+            raise unusable(run_dir, exc) from None
         diff = case_difference(case, saved_case(state.meta))
         if diff is not None:
             raise CaseError(f"{diff[0]}: {diff[1]!r} here, but the checkpoint was written with {diff[2]!r}")
     return Checkpointer(
         path, every=s.checkpoint_every, seconds=s.checkpoint_seconds, meta=meta, state=state, run_dir=run_dir
+    )
+
+
+def unusable(run_dir: str | Path, error: CheckpointError):
+    """The :class:`~icepd.case.CaseError` for a checkpoint of ``run_dir`` that cannot be resumed: what
+    is wrong with the file (``error`` names it) and what to do."""
+    from icepd.case import CaseError
+
+    return CaseError(
+        f"--resume {run_dir}: {error}; it cannot be resumed. Start the run over: remove "
+        f"{checkpoint_dir(run_dir)} and run the case without --resume, or give --overwrite "
+        f"(icepd run CASE --out {run_dir} --overwrite)"
     )
 
 
@@ -138,7 +153,7 @@ def refuse_stopped_run(out: Path, overwrite: bool) -> None:
         return
     try:
         where = f" (checkpoint after step {checkpoint.read_meta(checkpoint.checkpoint_path(out))['step']})"
-    except (OSError, ValueError, KeyError):
+    except (CheckpointError, KeyError):
         where = ""
     raise CaseError(
         f"--out {out}: a stopped run of this directory can be continued{where}: "

@@ -18,6 +18,9 @@ from icepd.model.bonds import damage
 from icepd.output.result import Result, node_arrays
 from icepd.solvers import checkpoint
 
+#: the solver kinds whose runs write checkpoints and resume (``solver.kind``)
+CHECKPOINTED = ("dynamic", "quasistatic")
+
 
 def info(case: Case, model: Model | None = None) -> dict:
     """Size of a case without running it: nodes, bonds, stable dt (s), memory (bytes)."""
@@ -87,9 +90,9 @@ def run(
 ) -> Result:
     """Run ``case``; write a run directory to ``out`` when given.  Returns a :class:`Result`.
 
-    A dynamic run with ``out`` writes checkpoints beside it (``solver.checkpoint_every``,
+    A dynamic or quasi-static run with ``out`` writes checkpoints beside it (``solver.checkpoint_every``,
     ``solver.checkpoint_seconds``; :mod:`icepd.solvers.checkpoint`), and in the main thread
-    SIGTERM / SIGINT stop it after the current step with a checkpoint, raising
+    SIGTERM / SIGINT stop it after the current (time or load) step with a checkpoint, raising
     :class:`icepd.solvers.checkpoint.Interrupted`.  ``resume=True`` continues from the
     checkpoint of ``out`` (same case); the checkpoint is removed once ``out`` is written.
     ``background`` (an :class:`icepd.driver.process.BackgroundProcess`) draws the figures
@@ -114,8 +117,8 @@ def run(
     s = case.solver
     # a cold cache: the force kernel compiles here while the background process compiles the rest
     waited_for_compile = finish_warm_up(case, model, background)
-    if resume and (s.kind != "dynamic" or out is None):
-        raise CaseError("resume: only dynamic runs with a run directory (out) have checkpoints")
+    if resume and (s.kind not in CHECKPOINTED or out is None):
+        raise CaseError(f"resume: only {' and '.join(CHECKPOINTED)} runs with a run directory (out) have checkpoints")
     solved = SOLVE[s.kind](case, model, quiet=quiet, observers=observers, out=out, resume=resume)
     summary: dict = {
         "name": case.name,

@@ -36,7 +36,7 @@ class Solved:
     ``QuasiStaticResult``: ``u`` (2, NY, NX) m, ``wall_seconds``,
     ``bond_updates_per_second``); ``v`` (2, NY, NX) the final velocity (m/s;
     zero for statics); ``entries`` the summary's solver entries, in order;
-    ``checkpointer`` the dynamic run's checkpoints (None without a run directory).
+    ``checkpointer`` the run's checkpoints (dynamic and quasi-static; None without a run directory).
     """
 
     res: object
@@ -75,9 +75,11 @@ FRACTURE_KEYS = (
 )
 
 
-def run_case(case, model: Model, quiet: bool = True) -> tuple[QuasiStaticResult, dict]:
+def run_case(case, model: Model, quiet: bool = True, checkpoint=None) -> tuple[QuasiStaticResult, dict]:
     """Solve ``case`` (``solver.kind = 'quasistatic'``) on ``model``: the result and the summary entries
-    (solver counters, peak force, fracture work, strength, fracture measures)."""
+    (solver counters, peak force, fracture work, strength, fracture measures); ``checkpoint`` a
+    :class:`~icepd.solvers.checkpoint.Checkpointer` (or None) that writes the load steps' state and may
+    hold the state to continue from."""
     from icepd.solvers.quasistatic import solve_quasistatic
 
     s = case.solver
@@ -91,6 +93,7 @@ def run_case(case, model: Model, quiet: bool = True) -> tuple[QuasiStaticResult,
         snapshot_every=s.snapshot_every,
         cascade=s.cascade,
         quiet=quiet,
+        checkpoint=checkpoint,
     )
     summary = dict(res.summary)
     summary.update(strength_of(case, summary["peak_force"], "xy".index(summary["control_component"])))
@@ -110,11 +113,9 @@ def solve_dynamic_case(
     ckpt = for_run(out, case, resume=resume) if out is not None else None
     options = dynamic_solver_options(case, model)
     options["observers"] += list(observers)
-    with ckpt.signals() if ckpt is not None else contextlib.nullcontext():
+    with signals(ckpt):
         res = solve_dynamic(model, **options, quiet=quiet, checkpoint=ckpt)
-    entries: dict = {}
-    if ckpt is not None and ckpt.state is not None:
-        entries["resumed_from_step"] = ckpt.state.step
+    entries = resumed_entries(ckpt)
     entries.update(
         steps=s.steps, dt=s.dt, final_time=s.steps * s.dt, energy_balance_error=energy_balance_error(res.history)
     )
@@ -126,10 +127,27 @@ def solve_dynamic_case(
     return Solved(res, res.v, res.history, res.snapshots, entries, ckpt)
 
 
-def solve_quasistatic_case(case: Case, model: Model, *, quiet: bool, **_) -> Solved:
-    """The event-driven quasi-static solve (:func:`run_case`)."""
-    res, entries = run_case(case, model, quiet=quiet)
-    return Solved(res, np.zeros_like(res.u), res.history, res.snapshots, entries)
+def solve_quasistatic_case(
+    case: Case, model: Model, *, quiet: bool, out: Path | None = None, resume: bool = False, **_
+) -> Solved:
+    """The event-driven quasi-static solve (:func:`run_case`), with checkpoints beside ``out`` after load
+    steps and SIGTERM / SIGINT handled as for dynamic runs."""
+    ckpt = for_run(out, case, resume=resume) if out is not None else None
+    with signals(ckpt):
+        res, measures = run_case(case, model, quiet=quiet, checkpoint=ckpt)
+    entries = resumed_entries(ckpt)
+    entries.update(measures)
+    return Solved(res, np.zeros_like(res.u), res.history, res.snapshots, entries, ckpt)
+
+
+def signals(ckpt: Checkpointer | None):
+    """SIGTERM / SIGINT stop the run with a checkpoint inside this block (nothing without a checkpointer)."""
+    return ckpt.signals() if ckpt is not None else contextlib.nullcontext()
+
+
+def resumed_entries(ckpt: Checkpointer | None) -> dict:
+    """``resumed_from_step`` (the checkpoint's step) for a resumed run, first among the summary's entries."""
+    return {"resumed_from_step": ckpt.state.step} if ckpt is not None and ckpt.state is not None else {}
 
 
 def solve_static_case(case: Case, model: Model, *, quiet: bool, **_) -> Solved:

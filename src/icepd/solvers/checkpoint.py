@@ -29,8 +29,9 @@ written.  Each write goes to a temporary name in the same folder, is
 fsynced and then renamed over the previous checkpoint (``os.replace``), so
 a run killed while writing keeps the previous checkpoint whole.
 
-For a solver author (the explicit solver, ``solvers/explicit.py``, is the
-example): take ``checkpoint`` (a :class:`Checkpointer` or None) as an
+For a solver author (the explicit solver, ``solvers/explicit.py``, and the
+quasi-static one, ``solvers/quasistatic.py``, which checkpoints after load
+steps, are the examples): take ``checkpoint`` (a :class:`Checkpointer` or None) as an
 argument; at the start, if ``checkpoint.state`` is set, call
 :meth:`Checkpointer.restore` with the arrays to fill in place and the
 participants (:func:`named_participants`), then take the scalars, history
@@ -57,7 +58,7 @@ import time
 from contextlib import contextmanager
 from pathlib import Path
 
-from icepd.solvers.checkpoint_file import Checkpoint, load, read_meta, save
+from icepd.solvers.checkpoint_file import Checkpoint, CheckpointError, load, read_meta, save
 
 FILE_NAME = "checkpoint.h5"
 #: exit status of ``icepd run`` stopped by SIGTERM / SIGINT after writing a checkpoint
@@ -155,6 +156,7 @@ class Checkpointer:
         meta: put into every checkpoint's meta (e.g. the case TOML)
         state: the checkpoint to continue from, or None
         run_dir: the run directory, for the resume command in messages
+        clock: the wall clock of ``seconds`` (s; ``time.monotonic``, a fake one in tests)
     """
 
     def __init__(
@@ -166,8 +168,10 @@ class Checkpointer:
         meta: dict | None = None,
         state: Checkpoint | None = None,
         run_dir: str | Path | None = None,
+        clock=time.monotonic,
     ):
         self.path = Path(path)
+        self.clock = clock
         self.every = int(every)
         self.seconds = float(seconds)
         self.meta = dict(meta or {})
@@ -175,7 +179,7 @@ class Checkpointer:
         self.run_dir = Path(run_dir) if run_dir is not None else None
         self.stop_signal: str | None = None
         self.written = 0
-        self._last = time.monotonic()
+        self._last = clock()
 
     def request_stop(self, reason: str = "request") -> None:
         """Stop after the current step, with a checkpoint (what SIGTERM / SIGINT do)."""
@@ -186,7 +190,7 @@ class Checkpointer:
         return (
             self.stop_signal is not None
             or (self.every > 0 and step % self.every == 0)
-            or (self.seconds > 0 and time.monotonic() - self._last >= self.seconds)
+            or (self.seconds > 0 and self.clock() - self._last >= self.seconds)
         )
 
     def write(
@@ -205,7 +209,7 @@ class Checkpointer:
         full_meta = {**self.meta, **(meta or {}), "step": int(step), "steps": int(steps), "written_at": time.time()}
         save(self.path, arrays, scalars, history, full_meta, parts=participant_states(parts or {}), snapshots=snapshots)
         self.written += 1
-        self._last = time.monotonic()
+        self._last = self.clock()
         if self.stop_signal is not None:
             raise Interrupted(self.stop_signal, step, steps, self.path, self.run_dir)
 
@@ -251,6 +255,7 @@ class Checkpointer:
 
 __all__ = [
     "Checkpoint",
+    "CheckpointError",
     "Checkpointer",
     "Interrupted",
     "EXIT_INTERRUPTED",

@@ -5,7 +5,12 @@ Fletcher-32 checksum), a list of numbers a 1-D dataset, any other list a
 group of members ``0, 1, ...``, a number / string / None a 0-d dataset; the
 attribute ``t`` says which, so :func:`load` gives back the same Python types
 (a list of Python floats comes back as Python floats, an array with its
-dtype).  Each write goes to a temporary name in the same folder, is fsynced
+dtype).  A SHA-256 digest of every member's name, type and bytes and of the
+meta (the attribute ``digest``) is checked on :func:`load`, so a damaged file
+(flipped bytes anywhere in the stored values, also in the 0-d datasets that
+HDF5's checksum cannot cover) is refused rather than resumed: every failure
+to read one back (damaged, truncated, not a checkpoint, another format
+version) is a :class:`CheckpointError` naming the file.  Each write goes to a temporary name in the same folder, is fsynced
 and then renamed over the previous file (``os.replace``), so a run killed
 while writing keeps the previous checkpoint whole.  Where the file lives and
 when it is written: :mod:`icepd.solvers.checkpoint`.
@@ -13,6 +18,7 @@ when it is written: :mod:`icepd.solvers.checkpoint`.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 from dataclasses import dataclass, field
@@ -21,7 +27,13 @@ from pathlib import Path
 import numpy as np
 
 FORMAT = "icepd-checkpoint"
-FORMAT_VERSION = 1
+#: 2: the digest attribute (version 1 had none)
+FORMAT_VERSION = 2
+
+
+class CheckpointError(ValueError):
+    """A checkpoint file that cannot be read back: damaged, truncated, not a checkpoint, or of another
+    format version; the message names the file and what is wrong with it."""
 
 
 @dataclass
@@ -78,6 +90,7 @@ def save(
             }
             for name, value in tree.items():
                 _write(f, name, value)
+            f.attrs["digest"] = _digest(f)
         _fsync(tmp)
         os.replace(tmp, path)
         _fsync(path.parent)
@@ -88,29 +101,99 @@ def save(
 
 
 def read_meta(path: str | Path) -> dict:
-    """The ``meta`` of a checkpoint without reading its arrays."""
-    import h5py
+    """The ``meta`` of a checkpoint without reading its arrays (its digest is checked by :func:`load`);
+    raises :class:`CheckpointError` when the file cannot be read as a checkpoint."""
+    with _open(path) as f:
+        try:
+            return json.loads(f.attrs["meta"])
+        except (KeyError, OSError, ValueError) as exc:
+            raise CheckpointError(f"{path}: damaged checkpoint (its meta cannot be read: {exc})") from None
 
-    with h5py.File(path, "r") as f:
-        _check_format(f, path)
-        return json.loads(f.attrs["meta"])
+
+def verified_meta(path: str | Path) -> dict:
+    """The ``meta`` of a checkpoint whose digest matches its contents (reads every member once, keeps
+    none); raises :class:`CheckpointError` otherwise."""
+    with _open(path) as f:
+        try:
+            same = _digest(f) == f.attrs["digest"]
+            meta = json.loads(f.attrs["meta"])
+        except (KeyError, OSError, ValueError, TypeError) as exc:
+            raise CheckpointError(f"{path}: damaged checkpoint ({type(exc).__name__}: {exc})") from None
+    if not same:
+        raise CheckpointError(f"{path}: damaged checkpoint (its contents do not match their digest)")
+    return meta
 
 
 def load(path: str | Path) -> Checkpoint:
-    """Read a checkpoint written by :func:`save`."""
-    import h5py
+    """Read a checkpoint written by :func:`save`, its digest checked; raises :class:`CheckpointError`
+    for a damaged, truncated or foreign file or another format version."""
+    with _open(path) as f:
+        try:
+            stored = f.attrs["digest"]
+            if _digest(f) != stored:
+                raise CheckpointError(f"{path}: damaged checkpoint (its contents do not match their digest)")
+            parts = {name: _read(f[name]) for name in ("arrays", "scalars", "history", "parts", "snapshots")}
+            return Checkpoint(meta=json.loads(f.attrs["meta"]), **parts)
+        except CheckpointError:
+            raise
+        except (KeyError, OSError, ValueError, TypeError) as exc:  # h5py: a checksum or structure failure
+            raise CheckpointError(f"{path}: damaged checkpoint ({type(exc).__name__}: {exc})") from None
 
-    with h5py.File(path, "r") as f:
-        _check_format(f, path)
-        parts = {name: _read(f[name]) for name in ("arrays", "scalars", "history", "parts", "snapshots")}
-        return Checkpoint(meta=json.loads(f.attrs["meta"]), **parts)
+
+class _open:
+    """``with _open(path) as f``: the checkpoint file open for reading, its format and version checked."""
+
+    def __init__(self, path):
+        self.path = path
+
+    def __enter__(self):
+        import h5py
+
+        try:
+            self.file = h5py.File(self.path, "r")
+        except OSError as exc:  # truncated, not HDF5, unreadable
+            raise CheckpointError(f"{self.path}: not a readable checkpoint (damaged or truncated: {exc})") from None
+        try:
+            _check_format(self.file, self.path)
+        except BaseException:
+            self.file.close()
+            raise
+        return self.file
+
+    def __exit__(self, *exc):
+        self.file.close()
+        return False
 
 
 def _check_format(f, path) -> None:
     if f.attrs.get("format") != FORMAT:
-        raise ValueError(f"{path}: not an icepd checkpoint")
-    if int(f.attrs["format_version"]) != FORMAT_VERSION:
-        raise ValueError(f"{path}: checkpoint format {f.attrs['format_version']}, this icepd reads {FORMAT_VERSION}")
+        raise CheckpointError(f"{path}: not an icepd checkpoint")
+    version = f.attrs.get("format_version")
+    if version is None or int(version) != FORMAT_VERSION:
+        written = f.attrs.get("icepd_version", "an unknown version")
+        raise CheckpointError(
+            f"{path}: checkpoint format {version} (written by icepd {written}); this icepd reads format "
+            f"{FORMAT_VERSION}"
+        )
+
+
+def _digest(f) -> str:
+    """SHA-256 of the meta and of every member of the open file ``f``: its path, its attributes
+    (sorted) and, for a dataset, its dtype, shape and bytes."""
+    h = hashlib.sha256()
+    h.update(str(f.attrs["meta"]).encode())
+
+    def visit(name, node):
+        h.update(f"\0{name}\0".encode())
+        for key in sorted(node.attrs):
+            h.update(f"{key}={node.attrs[key]!r};".encode())
+        if hasattr(node, "dtype"):
+            data = node[()]
+            h.update(f"{node.dtype.str}{node.shape}".encode())
+            h.update(data if isinstance(data, bytes) else np.ascontiguousarray(data).tobytes())
+
+    f.visititems(visit)
+    return h.hexdigest()
 
 
 def _fsync(path: Path) -> None:

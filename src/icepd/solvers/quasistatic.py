@@ -57,6 +57,7 @@ import numpy as np
 
 from icepd.model import Model
 from icepd.model.bonds import damage
+from icepd.solvers.checkpoint import named_participants
 from icepd.solvers.progress import progress_bar
 from icepd.solvers.quasistatic_problem import (
     AXIS,
@@ -72,13 +73,16 @@ from icepd.solvers.quasistatic_state import (
     SolveState,
     UnitSolution,
     begin_step,
+    checkpoint_contents,
     closing_snapshots,
     end_step,
     grid_field,
     history_arrays,
     new_state,
     record_path_point,
+    restored_state,
     solves_in_step,
+    state_arrays,
     summary,
 )
 
@@ -129,6 +133,7 @@ def solve_quasistatic(
     snapshot_every: int = 0,
     cascade: str = "global",
     quiet: bool = True,
+    checkpoint=None,
 ) -> QuasiStaticResult:
     """Displacement-controlled quasi-static loading to the final prescribed values (see the module docstring).
 
@@ -155,6 +160,13 @@ def solve_quasistatic(
     a bond is still over.  Both end every step in an exact equilibrium
     without overstretched bonds; they can break the bonds of an unstable
     event in a different order, so the state after the event may differ.
+
+    ``checkpoint`` (an :class:`icepd.solvers.checkpoint.Checkpointer`, or None) writes the state after
+    a load step when one is due (every ``checkpoint.every`` steps, by wall time, or when SIGTERM /
+    SIGINT asked to stop, which then raises :class:`icepd.solvers.checkpoint.Interrupted`); with a
+    loaded ``checkpoint.state`` the solve continues after its step (:func:`resume_state`).  The
+    refactor schedule counts work, not time (:mod:`.stiffness`), so the resumed run gives the
+    uninterrupted one's result bit for bit.
     """
     t0 = time.perf_counter()
     problem = set_up(
@@ -167,19 +179,44 @@ def solve_quasistatic(
         snapshot_every=snapshot_every,
         cascade=cascade,
     )
-    alive = np.ones(problem.bonds.count, dtype=bool)
-    state = new_state(problem, alive, unit_solution(problem, alive))  # 1. solve for the intact bonds
+    if checkpoint is not None and checkpoint.state is not None:
+        state = resume_state(problem, checkpoint)
+    else:
+        alive = np.ones(problem.bonds.count, dtype=bool)
+        state = new_state(problem, alive, unit_solution(problem, alive))  # 1. solve for the intact bonds
     bar = progress_bar(load_steps, "quasi-static", quiet)
-    for step in range(1, load_steps + 1):
-        load_step(problem, state, step)  # steps 2-5 of the module docstring
-        end_step(problem, state, bar)  # the history entry, a snapshot, the progress bar
-        if state.stop_reason is not None:
-            break
-        if has_failed_completely(problem, state):
-            state.complete_failure, state.failure_step = True, step
-            break
-    bar.close()
+    bar.update(state.step)
+    try:
+        for step in range(state.step + 1, load_steps + 1):
+            load_step(problem, state, step)  # steps 2-5 of the module docstring
+            end_step(problem, state, bar)  # the history entry, a snapshot, the progress bar
+            if state.stop_reason is not None:
+                break
+            if has_failed_completely(problem, state):
+                state.complete_failure, state.failure_step = True, step
+                break
+            if checkpoint is not None and step < load_steps and checkpoint.due(step):
+                write_checkpoint(problem, state, checkpoint)
+    finally:
+        bar.close()
     return finish(problem, state, wall=time.perf_counter() - t0)
+
+
+def write_checkpoint(problem: Problem, state: SolveState, checkpoint) -> None:
+    """Save the state after the completed load step ``state.step``: the bond codes of the model, the
+    solve's state (:func:`~.quasistatic_state.checkpoint_contents`) and the stiffness solver's schedule
+    and factor bonds (a participant); raises ``Interrupted`` when a stop was asked for."""
+    contents = checkpoint_contents(state)
+    contents["arrays"]["code"] = problem.model.bonds.code
+    checkpoint.write(state.step, problem.load_steps, parts=named_participants([problem.solver]), **contents)
+
+
+def resume_state(problem: Problem, checkpoint) -> SolveState:
+    """The state saved by :func:`write_checkpoint`: the model's bond codes and the stiffness solver
+    restored in place (its preconditioner factored again for the same bonds), the solve's state rebuilt."""
+    arrays = state_arrays(problem)
+    saved = checkpoint.restore({**arrays, "code": problem.model.bonds.code}, named_participants([problem.solver]))
+    return restored_state(arrays, saved.scalars, saved.history, saved.snapshots)
 
 
 def unit_solution(problem: Problem, alive: np.ndarray, start: np.ndarray | None = None) -> UnitSolution:

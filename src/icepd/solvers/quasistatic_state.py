@@ -11,7 +11,7 @@ Degrees of freedom and ``nb`` as in :mod:`.quasistatic_problem`.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 
@@ -38,6 +38,8 @@ HISTORY_KEYS = (
     "snapback_rounds",
     "unstable",
 )
+#: the force-displacement path's lists (``SolveState.path``); a checkpoint keeps them beside the history
+PATH_KEYS = ("path_displacement", "path_force", "path_step")
 
 
 @dataclass(frozen=True)
@@ -132,7 +134,7 @@ class SolveState:
     complete_failure: bool = False
     failure_step: int | None = None
     path: dict[str, list] = field(
-        default_factory=lambda: {"path_displacement": [0.0], "path_force": [0.0], "path_step": [0]}
+        default_factory=lambda: {key: [0.0] if key != "path_step" else [0] for key in PATH_KEYS}
     )
     peak: Peak = field(default_factory=Peak)
     snapshots: list = field(default_factory=list)
@@ -327,3 +329,64 @@ def summary(problem: Problem, state: SolveState, history: dict[str, np.ndarray],
         "solves_per_second": solver.solves / wall if wall > 0 else math.nan,
         "degrees_of_freedom": int(solver.n),
     }
+
+
+# --------------------------------------------------------------------------- checkpoints
+
+#: the :class:`SolveState` fields that are not plain numbers (each saved in its own way); every other
+#: field is a scalar of the checkpoint, so a field added to the state is saved without more code
+_STRUCTURED = ("alive", "unit", "work_u", "work_r", "history", "path", "peak", "snapshots", "step_solver_start")
+#: the unit solution's arrays, saved as ``unit_<name>``
+_UNIT_ARRAYS = ("u", "u_free", "elongation", "reaction")
+
+
+def checkpoint_contents(state: SolveState) -> dict:
+    """``state`` after a completed load step as the ``arrays``, ``scalars``, ``history`` and ``snapshots``
+    of a checkpoint (:meth:`icepd.solvers.checkpoint.Checkpointer.write`); :func:`restored_state` reads
+    it back.  The arrays are the intact bonds, the unit solution (``unit_*``) and the last path point
+    (``work_*``); the scalars every number field, the solver counters of the step's start and the peak;
+    the history the per-step lists and the path's."""
+    arrays = {"alive": state.alive, "work_u": state.work_u, "work_r": state.work_r}
+    arrays.update({f"unit_{name}": getattr(state.unit, name) for name in _UNIT_ARRAYS})
+    scalars = {f.name: getattr(state, f.name) for f in fields(SolveState) if f.name not in _STRUCTURED}
+    scalars["unit_force"] = state.unit.force
+    scalars["step_solver_start"] = list(state.step_solver_start)
+    scalars["peak"] = {f.name: getattr(state.peak, f.name) for f in fields(Peak)}
+    return {
+        "arrays": arrays,
+        "scalars": scalars,
+        "history": {**state.history, **state.path},
+        "snapshots": list(state.snapshots),
+    }
+
+
+def state_arrays(problem: Problem) -> dict[str, np.ndarray]:
+    """Empty arrays of the shapes and dtypes of :func:`checkpoint_contents`'s arrays for ``problem``,
+    to be filled from a checkpoint (which checks them against this set-up)."""
+    n_dofs = problem.prescribed.shape[0]
+    sizes = {"u": n_dofs, "u_free": problem.solver.n, "elongation": problem.bonds.count, "reaction": n_dofs}
+    arrays = {"alive": np.zeros(problem.bonds.count, dtype=bool)}
+    arrays.update({name: np.zeros(n_dofs) for name in ("work_u", "work_r")})
+    arrays.update({f"unit_{name}": np.zeros(sizes[name]) for name in _UNIT_ARRAYS})
+    return arrays
+
+
+def restored_state(arrays: dict[str, np.ndarray], scalars: dict, history: dict, snapshots: list) -> SolveState:
+    """The :class:`SolveState` saved by :func:`checkpoint_contents`: ``arrays`` filled from the
+    checkpoint (:func:`state_arrays`), and its scalars, history and snapshots."""
+    scalars = dict(scalars)
+    unit = UnitSolution(**{name: arrays[f"unit_{name}"] for name in _UNIT_ARRAYS}, force=scalars.pop("unit_force"))
+    peak = Peak(**scalars.pop("peak"))
+    start = tuple(int(n) for n in scalars.pop("step_solver_start"))
+    return SolveState(
+        alive=arrays["alive"],
+        unit=unit,
+        work_u=arrays["work_u"],
+        work_r=arrays["work_r"],
+        history={k: list(v) for k, v in history.items() if k not in PATH_KEYS},
+        path={k: list(history[k]) for k in PATH_KEYS},
+        peak=peak,
+        snapshots=list(snapshots),
+        step_solver_start=start,
+        **scalars,
+    )

@@ -22,10 +22,18 @@ the grid) of the last refactored matrix serves as the preconditioner of a
 conjugate-gradient solve on the current matrix.  Breaking ``r`` bonds is a
 rank-``r`` change, so CG on the damaged matrix converges in at most
 ``r + 1`` iterations with that preconditioner, and the iterations grow as
-bonds break.  The matrix is refactored when the time spent in CG since the
-last factorisation exceeds the time that factorisation took (the
+bonds break.  The matrix is refactored when the work done in CG since the
+last factorisation exceeds the work that factorisation took (the
 "ski-rental" rule: never more than twice the cost of the best schedule in
-hindsight), or when CG has not converged in :data:`CG_MAX_ITERATIONS`.  A tiny diagonal
+hindsight), or when CG has not converged in :data:`CG_MAX_ITERATIONS`.
+Work is counted, not timed, so the schedule (and with it every bit of the
+result) is the same in every run and after a resume: a CG iteration costs
+the entries it reads (the factor's ``L + U`` once, ``B_f`` twice), a
+factorisation :data:`FACTOR_ENTRY_COST` entries per multiply-add of the
+elimination (``sum_k |L_k| |U_k|`` over the factor's columns and rows).
+:meth:`StiffnessSolver.checkpoint_state` holds the schedule and the bonds
+the preconditioner was factored for, so a resumed solver refactors the same
+matrix (:mod:`icepd.solvers.checkpoint`).  A tiny diagonal
 ``REGULARIZATION * mean(diag K)`` keeps the matrix definite once pieces come
 loose (a node whose bonds all broke, a fragment): the loads of a connected
 body are orthogonal to such zero-energy modes, so they pick up no
@@ -56,6 +64,10 @@ CG_MAX_ITERATIONS = 300
 CG_TOLERANCE = 1e-8
 #: nested dissection: boxes of at most this many nodes are not split further
 ND_LEAF = 64
+#: the time of one multiply-add of the factorisation over the time of reading one entry in a CG iteration:
+#: the refactor schedule compares CG entries read with this times the elimination's multiply-adds
+#: (measured by benchmarks/qs_work_units.py on the 2-core development machine; docs/strength.md)
+FACTOR_ENTRY_COST = 0.25
 
 
 @dataclass
@@ -186,8 +198,25 @@ class StiffnessSolver:
     components; ``width`` the stencil reach in nodes.  ``alive`` (nb,) bool
     passed to :meth:`solve` selects the intact bonds.  Counters:
     ``factorisations``, ``cg_iterations``, ``solves``, ``factor_seconds``,
-    ``solve_seconds``.
+    ``solve_seconds``; the schedule: ``cg_work`` (entries read by CG since the
+    last factorisation) against ``factor_work`` (that factorisation's cost in
+    the same unit).  A checkpoint participant (``checkpoint_state`` /
+    ``restore_state``) under the name ``stiffness``.
     """
+
+    checkpoint_name = "stiffness"
+    #: the counters and the schedule, saved in a checkpoint (the factor itself is rebuilt from the bonds)
+    _SAVED = (
+        "factorisations",
+        "cg_iterations",
+        "solves",
+        "factor_seconds",
+        "solve_seconds",
+        "last_iterations",
+        "cg_work",
+        "factor_work",
+        "_refactor_next",
+    )
 
     def __init__(self, bonds: BondList, free: np.ndarray, grid_nx: int, width: int):
         free_dofs = np.flatnonzero(free)
@@ -207,12 +236,15 @@ class StiffnessSolver:
         self._factor = None
         self._factor_alive = None
         self._refactor_next = True
+        self._iteration_work = 0  # entries one CG iteration reads with the current factor
         self.factorisations = 0
         self.cg_iterations = 0
         self.solves = 0
         self.factor_seconds = 0.0
         self.solve_seconds = 0.0
         self.last_iterations = 0
+        self.cg_work = 0
+        self.factor_work = 0.0
 
     def matrix(self, alive: np.ndarray):
         """K_ff (CSC, solver order) for the intact bonds ``alive`` (N/m), with the regularisation."""
@@ -222,10 +254,10 @@ class StiffnessSolver:
         K = self.Bf_t @ sp.diags(d) @ self.Bf
         return (K + sp.identity(self.n, format="csr") * self.eps).tocsc()
 
-    def _refactor(self, alive: np.ndarray) -> None:
+    def _factorise(self, alive: np.ndarray) -> None:
+        """Factor K_ff of the bonds ``alive`` as the preconditioner, and the work units of the schedule."""
         from scipy.sparse.linalg import splu
 
-        t0 = time.perf_counter()
         K = self.matrix(alive)
         if FACTOR_DTYPE != np.float64:
             import scipy.sparse as sp
@@ -234,11 +266,40 @@ class StiffnessSolver:
             K = (K + sp.identity(self.n, format="csc") * shift).astype(FACTOR_DTYPE).tocsc()
         self._factor = splu(K, permc_spec="NATURAL", diag_pivot_thresh=0.0, options={"SymmetricMode": True})
         self._factor_alive = alive.copy()
+        self.factor_work = FACTOR_ENTRY_COST * elimination_work(self._factor)
+        self._iteration_work = int(self._factor.nnz) + 2 * int(self.Bf.nnz)
+
+    def _refactor(self, alive: np.ndarray) -> None:
+        t0 = time.perf_counter()
+        self._factorise(alive)
         self.factorisations += 1
         self._refactor_next = False
-        self._last_factor_seconds = time.perf_counter() - t0
-        self._cg_seconds = 0.0
-        self.factor_seconds += self._last_factor_seconds
+        self.cg_work = 0
+        self.factor_seconds += time.perf_counter() - t0
+
+    def checkpoint_state(self) -> dict:
+        """The counters, the schedule and the bonds of the current factor ((nb,) bool, or None)."""
+        state = {name.lstrip("_"): getattr(self, name) for name in self._SAVED}
+        state["factor_alive"] = self._factor_alive
+        return state
+
+    def restore_state(self, state: dict) -> None:
+        """Continue from :meth:`checkpoint_state`: the same counters and schedule, and the preconditioner
+        factored again for the same bonds (bit for bit the same factor; not counted as a factorisation)."""
+        for name in self._SAVED:
+            setattr(self, name, state[name.lstrip("_")])
+        alive = state["factor_alive"]
+        if alive is None:
+            self._factor = self._factor_alive = None
+            return
+        if alive.shape != (self.bonds.count,) or alive.dtype != bool:
+            raise ValueError(
+                f"checkpoint: the factor's bonds are {alive.dtype}{list(alive.shape)}, "
+                f"this run has {self.bonds.count} bonds"
+            )
+        saved_work = self.factor_work
+        self._factorise(alive)
+        self.factor_work = saved_work
 
     def apply(self, alive: np.ndarray, x: np.ndarray) -> np.ndarray:
         """K_ff x without forming K: ``B_f^T (k B_f x)`` (plus the regularisation)."""
@@ -254,18 +315,18 @@ class StiffnessSolver:
             x = self._factor.solve(rhs)
             self.last_iterations = 0
         else:
-            t_cg = time.perf_counter()
             x, its, ok = self._pcg(alive, rhs, x0)
-            self._cg_seconds += time.perf_counter() - t_cg
             self.cg_iterations += its
+            self.cg_work += its * self._iteration_work
             self.last_iterations = its
             if not ok:
                 self._refactor(alive)
                 x, its, ok = self._pcg(alive, rhs, None)
                 self.cg_iterations += its
+                self.cg_work += its * self._iteration_work
                 if not ok:
                     raise RuntimeError(f"CG did not converge in {CG_MAX_ITERATIONS} iterations after refactoring")
-            elif self._cg_seconds > self._last_factor_seconds:
+            elif self.cg_work > self.factor_work:
                 self._refactor_next = True
         self.solve_seconds += time.perf_counter() - t0
         return x
@@ -297,6 +358,16 @@ class StiffnessSolver:
             p = z + (rz_new / rz) * p
             rz = rz_new
         return x, CG_MAX_ITERATIONS, False
+
+
+def elimination_work(factor) -> float:
+    """Multiply-adds of the sparse LU factorisation ``factor`` (a SuperLU object):
+    ``sum_k (|L_k| - 1) |U_k|``, with ``|L_k|`` the entries of column k of L (its unit diagonal
+    included) and ``|U_k|`` those of row k of U; a count from the factor's structure only."""
+    lower, upper = factor.L, factor.U
+    column = np.diff(lower.indptr).astype(np.float64)
+    row = np.bincount(upper.indices, minlength=upper.shape[0]).astype(np.float64)
+    return float(np.sum((column - 1.0) * row))
 
 
 class LocalRelaxation:
