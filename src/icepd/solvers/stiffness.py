@@ -30,7 +30,9 @@ Work is counted, not timed, so the schedule (and with it every bit of the
 result) is the same in every run and after a resume: a CG iteration costs
 the entries it reads (the factor's ``L + U`` once, ``B_f`` twice), a
 factorisation :data:`FACTOR_ENTRY_COST` entries per multiply-add of the
-elimination (``sum_k |L_k| |U_k|`` over the factor's columns and rows).
+elimination (``sum_k |L_k| |U_k|`` over the factor's columns and rows,
+counted on the first factor: breaking bonds only removes fill, 4.5% of it
+with a seventh of the bonds gone at 150 x 150).
 :meth:`StiffnessSolver.checkpoint_state` holds the schedule and the bonds
 the preconditioner was factored for, so a resumed solver refactors the same
 matrix (:mod:`icepd.solvers.checkpoint`).  A tiny diagonal
@@ -67,7 +69,7 @@ ND_LEAF = 64
 #: the time of one multiply-add of the factorisation over the time of reading one entry in a CG iteration:
 #: the refactor schedule compares CG entries read with this times the elimination's multiply-adds
 #: (measured by benchmarks/qs_work_units.py on the 2-core development machine; docs/strength.md)
-FACTOR_ENTRY_COST = 0.25
+FACTOR_ENTRY_COST = 0.2
 
 
 @dataclass
@@ -266,7 +268,8 @@ class StiffnessSolver:
             K = (K + sp.identity(self.n, format="csc") * shift).astype(FACTOR_DTYPE).tocsc()
         self._factor = splu(K, permc_spec="NATURAL", diag_pivot_thresh=0.0, options={"SymmetricMode": True})
         self._factor_alive = alive.copy()
-        self.factor_work = FACTOR_ENTRY_COST * elimination_work(self._factor)
+        if not self.factor_work:  # the first factor's count serves them all (bonds only ever break)
+            self.factor_work = FACTOR_ENTRY_COST * elimination_work(self._factor)
         self._iteration_work = int(self._factor.nnz) + 2 * int(self.Bf.nnz)
 
     def _refactor(self, alive: np.ndarray) -> None:
@@ -297,9 +300,7 @@ class StiffnessSolver:
                 f"checkpoint: the factor's bonds are {alive.dtype}{list(alive.shape)}, "
                 f"this run has {self.bonds.count} bonds"
             )
-        saved_work = self.factor_work
         self._factorise(alive)
-        self.factor_work = saved_work
 
     def apply(self, alive: np.ndarray, x: np.ndarray) -> np.ndarray:
         """K_ff x without forming K: ``B_f^T (k B_f x)`` (plus the regularisation)."""
