@@ -83,9 +83,10 @@ def test_peak_force_does_not_depend_on_the_load_step():
 def test_equilibrium_energy_and_bond_state():
     """Reactions balance (no body force); Clapeyron's theorem at every step end: the elastic energy
     summed over the bonds (1/2 sum k e^2) equals half the control force times its displacement (the
-    other prescribed components are held at 0), two computations that share only the solution
-    (measured to 1e-12; bound 1e-9); before the first bond breaks the path integral of the work equals
-    that energy; W >= U + D; and the model's bond state holds the broken bonds (damage and metrics
+    other prescribed components are held at 0), two computations that share only the solution: they
+    differ by the CG residual (relative 1e-8) acting on the control dofs, measured 1.7e-7 of the largest
+    energy (bound 1e-6); before the first bond breaks the path integral of the work equals that energy
+    (the same bound); W >= U + D; and the model's bond state holds the broken bonds (damage and metrics
     see them)."""
     from icepd.analysis.metrics import broken_by_class
 
@@ -95,10 +96,11 @@ def test_equilibrium_energy_and_bond_state():
     total = h["reaction_top_y"] + h["reaction_bottom_y"]  # (the pin's node lies in the bottom layers)
     assert np.all(np.abs(total) <= 1e-6 * np.max(np.abs(h["reaction_top_y"]))), total
     assert np.allclose(h["force"], h["reaction_top_y"])
-    assert np.allclose(h["elastic_energy"], 0.5 * h["force"] * h["displacement"], rtol=1e-9, atol=0.0)
+    bound = 1e-6 * h["elastic_energy"].max()
+    assert np.abs(h["elastic_energy"] - 0.5 * h["force"] * h["displacement"]).max() < bound
     intact = (h["broken_interior"] + h["broken_grain_boundary"]) == 0
     assert intact[0] and not intact[-1]
-    assert np.allclose(h["external_work"][intact], h["elastic_energy"][intact], rtol=1e-9, atol=0.0)
+    assert np.abs(h["external_work"][intact] - h["elastic_energy"][intact]).max() < bound
     assert np.all(h["external_work"] >= h["elastic_energy"] + h["dissipated_energy"] - 1e-12 * h["external_work"].max())
     gb, interior = broken_by_class(result.model)
     assert gb + interior == s["broken_bonds"] == h["broken_interior"][-1] > 0
@@ -199,7 +201,7 @@ def test_elastic_stiffness_matches_fem_with_a_hole():
 def test_static_run_with_displacement_control_only():
     """solver.kind = 'static' with only a displacement condition (ADR): accepted, and its displacements
     equal the quasi-static (sparse direct) solution of the same specimen and condition, an independent
-    solver: measured 2e-7 of max |u| with tolerance 1e-9 (bound 1e-5)."""
+    solver: measured 1.8e-6 of max |u| after 1320 ADR iterations to tolerance 1e-9 (bound 1e-5)."""
     import copy
 
     data = copy.deepcopy(HOLE)
