@@ -78,7 +78,9 @@ def run_kernel(kernel, model, u, linear, s0_table, ff, energy=True):
     common = (u[0], u[1], code, ff.c_table, s0_table, ff.di, ff.dj, ff.xi_x, ff.xi_y, ff.xi_len, ff.weight_volume)
     if kernel == "pair":
         pair_forces(
-            *common,
+            *common[:5],
+            None,  # brittle bonds
+            *common[5:],
             ff.half,
             ff.opposite,
             linear,

@@ -15,6 +15,7 @@ import math
 from pathlib import Path
 from typing import Any
 
+from icepd.case.bond_law import check_bond_law
 from icepd.case.schema import (
     ARRAYS,
     BC_UNITS,
@@ -165,6 +166,7 @@ def _check_consistency(case: Case) -> None:
         _check_grains(case.grains)
     elif case.grains is not None:
         raise CaseError("grains: a [grains] table needs material.model = 'ice'")
+    check_bond_law(case)
     for i, bc in enumerate(case.bc):
         _check_bc(bc, f"bc.{i}", s.kind)
     _check_bc_names(case.bc)

@@ -92,7 +92,32 @@ class MaterialSpec:
     critical_stretch: float | None = _spec(
         None, kind=NUM, check=_positive, doc="interior critical stretch; overrides Eq 7"
     )
-    gbc: float = _spec(1.0, kind=NUM, check=_positive, doc="grain-boundary coefficient s0_GB / s0_GI (Eq 8)")
+    gbc: float = _spec(
+        1.0,
+        kind=NUM,
+        check=_positive,
+        doc="grain-boundary coefficient s0_GB / s0_GI (Eq 8); with bond_law = 'bilinear' it scales both "
+        "stretches of grain-boundary bonds (strength gbc f_t, fracture energy gbc^2 Gc)",
+    )
+    bond_law: str = _spec(
+        "pmb",
+        kind=str,
+        allowed=("pmb", "bilinear", "trilinear"),
+        doc="'pmb': the paper's brittle bonds, linear to the critical stretch of Eq 7 (set by Gc and "
+        "the horizon), then broken; 'trilinear': softening bonds (Hobbs et al. 2022) with a tensile "
+        "strength: linear to the strength, a steep drop to 25% of it at 1.5 times its stretch, then a "
+        "tail to zero set so that a straight cut through the lattice costs exactly Gc; the strength of "
+        "a specimen is then tensile_strength at any horizon; 'bilinear': one linear softening branch "
+        "(Zaccariotto et al. 2015), whose strength still grows as the horizon shrinks (kept for "
+        "comparison; docs/strength.md, 'Softening bonds')",
+    )
+    tensile_strength: float | None = _spec(
+        None,
+        kind=NUM,
+        check=_positive,
+        doc="f_t (Pa), the tensile strength of a softening bond_law (required there, refused with 'pmb'); "
+        "freshwater ice 0.7-3 MPa",
+    )
     q11: float = _spec(12.624e9, kind=NUM, check=_positive, doc="ice: stiffness along the c-axis (Pa)")
     q22: float = _spec(10.328e9, kind=NUM, check=_positive, doc="ice: stiffness across the c-axis (Pa)")
     q12: float | None = _spec(

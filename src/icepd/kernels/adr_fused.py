@@ -35,7 +35,7 @@ def _adr_sweep(linear: bool):
     :func:`icepd.kernels.bond_force._pair_sweep`: only the law a run uses is compiled)."""
 
     @kernel(parallel=True, boundscheck=False)
-    def adr_sweep(ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len, weight_volume, half, opposite,
+    def adr_sweep(ux, uy, code, c_table, s0_table, soft, off_di, off_dj, xi_x, xi_y, xi_len, weight_volume, half, opposite,
                   want_energy, fx, fy, escr, tx, ty, flag, row_energy, row_broken_energy, row_broken_count,
                   u, v, f, body, row_has_body, inv_lam, f_old, update, damping, u_single, single,
                   row_num, row_den, row_res):
@@ -49,11 +49,11 @@ def _adr_sweep(linear: bool):
                     for iy in range(blk * BLOCK, min(ny, (blk + 2) * BLOCK)):
                         adr_update_row(iy, u, v, f_old, inv_lam, a, b, u_single, single)
                 if linear:
-                    pair_block_linear(blk, phase == 0, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y,
+                    pair_block_linear(blk, phase == 0, ux, uy, code, c_table, s0_table, soft, off_di, off_dj, xi_x, xi_y,
                                       xi_len, weight_volume, half, opposite, want_energy, fx, fy, escr, tx, ty, flag,
                                       row_energy, row_broken_energy, row_broken_count)
                 else:
-                    pair_block_nonlinear(blk, phase == 0, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x,
+                    pair_block_nonlinear(blk, phase == 0, ux, uy, code, c_table, s0_table, soft, off_di, off_dj, xi_x,
                                          xi_y, xi_len, weight_volume, half, opposite, want_energy, fx, fy, escr, tx,
                                          ty, flag, row_energy, row_broken_energy, row_broken_count)
                 if phase == 1:
@@ -72,7 +72,7 @@ def _adr_sweep(linear: bool):
 ADR_SWEEPS = {False: _adr_sweep(False), True: _adr_sweep(True)}
 
 
-def adr_iteration(ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len, weight_volume, half, opposite,
+def adr_iteration(ux, uy, code, c_table, s0_table, soft, off_di, off_dj, xi_x, xi_y, xi_len, weight_volume, half, opposite,
                   linear, want_energy, fx, fy, escr, tx, ty, flag, row_energy, row_broken_energy, row_broken_count,
                   u, v, f, body, row_has_body, inv_lam, f_old, update, damping, u_single, single,
                   row_num, row_den, row_res):
@@ -84,7 +84,7 @@ def adr_iteration(ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, x
     then :func:`~icepd.kernels.integrate.adr_measure` (``f_old`` becomes the
     new ``f_new``).  Returns the measure's three totals.
     """
-    return ADR_SWEEPS[bool(linear)](ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len,
+    return ADR_SWEEPS[bool(linear)](ux, uy, code, c_table, s0_table, soft, off_di, off_dj, xi_x, xi_y, xi_len,
                                     weight_volume, half, opposite, want_energy, fx, fy, escr, tx, ty, flag, row_energy,
                                     row_broken_energy, row_broken_count, u, v, f, body, row_has_body, inv_lam, f_old,
                                     update, damping, u_single, single, row_num, row_den, row_res)

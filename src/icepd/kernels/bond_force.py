@@ -17,6 +17,9 @@ factor, m^3) the kernels compute
   ``f_i += c s w (xi + eta) / |xi + eta|`` (Eq 4);
 - linear:            ``s = xi . eta / |xi|^2``, ``f_i += c s w xi / |xi|``.
 
+Softening bonds (optional, pair kernel, float64) multiply ``c`` by a factor of
+the bond's largest stretch so far (:func:`_softening`).
+
 ``f`` is a force density (N/m^3).  A bond with ``s > s0_table[code]`` breaks
 in this call: its code becomes 0 (``c_table[0] = 0``, ``s0_table[0] = inf``)
 and it carries no force.  Both kernels also sum, per row, the elastic energy
@@ -134,6 +137,26 @@ def _breaks(s, s0_table, cd):
     raise NotImplementedError("compiled-only helper")
 
 
+def _softening(s, soft, cd, k, iy, ix):
+    """Factor on the force and energy of bond (k, iy, ix) for the softening law (compiled only).
+
+    ``soft`` None (brittle bonds): the constant 1, which the compiler folds
+    away.  ``soft = (a1, b1, a2, b2, work, stretch_max)``: the softening law
+    of :mod:`icepd.core.softening` as a secant on the bond's largest stretch
+    so far ``h = max(stretch_max, s)`` (stored back),
+    ``min(1, max(a1 / h - b1, a2 / h - b2))`` in tension, clamped at 0, and 1 in
+    compression (a softened bond still carries compression).
+    """
+    raise NotImplementedError("compiled-only helper")
+
+
+def _break_energy(qe, c, s, soft, cd):
+    """Energy of a bond pair broken at stretch ``s`` per node volume (compiled only): ``qe c s^2``
+    (brittle: the elastic energy it held), or ``qe c work_table[cd]`` (softening: the whole area
+    under its force-stretch curve, all of it dissipated)."""
+    raise NotImplementedError("compiled-only helper")
+
+
 def _is_single(x):
     return isinstance(x, types.Float) and x.bitwidth == 32
 
@@ -183,6 +206,30 @@ def _breaks_impl(s, s0_table, cd):
     if isinstance(s0_table, types.NoneType):
         return lambda s, s0_table, cd: False
     return lambda s, s0_table, cd: s > s0_table[cd]
+
+
+@overload(_softening)
+def _softening_impl(s, soft, cd, k, iy, ix):
+    if isinstance(soft, types.NoneType):
+        one = np.float32(1.0) if _is_single(s) else 1.0
+        return lambda s, soft, cd, k, iy, ix: one
+
+    def soften(s, soft, cd, k, iy, ix):
+        a1, b1, a2, b2, work, stretch_max = soft
+        h = max(stretch_max[k, iy, ix], s)
+        stretch_max[k, iy, ix] = h
+        inv_h = 1.0 / max(h, 1e-30)
+        fac = max(0.0, min(1.0, max(a1[cd] * inv_h - b1[cd], a2[cd] * inv_h - b2[cd])))
+        return 1.0 if s <= 0.0 else fac
+
+    return soften
+
+
+@overload(_break_energy)
+def _break_energy_impl(qe, c, s, soft, cd):
+    if isinstance(soft, types.NoneType):
+        return lambda qe, c, s, soft, cd: float(qe * c * s * s)
+    return lambda qe, c, s, soft, cd: float(qe * c * soft[4][cd])
 
 
 @overload(_stretch)
@@ -268,7 +315,7 @@ def _eval_bond(bond, c, oc, ux, uy, iy, ix, jy, jx):
 
 
 @njit(inline="always", boundscheck=False)
-def _pair_row(iy, k, bond, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len,
+def _pair_row(iy, k, bond, ux, uy, code, c_table, s0_table, soft, off_di, off_dj, xi_x, xi_y, xi_len,
               weight_volume, want_energy, fx, fy, escr, tx, ty, flag):
     """Bond pairs (iy, ix) -> (iy + dj, ix + di) of one half-stencil offset, bond law ``bond``.
 
@@ -288,27 +335,29 @@ def _pair_row(iy, k, bond, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x
             cd = code[k, iy, ix0 + t]
             c = c_table[cd]
             s, g, dir_x, dir_y = _eval_bond(bond, c, oc, ux, uy, iy, ix0 + t, jy, jx0 + t)
+            fac = _softening(s, soft, cd, k, iy, ix0 + t)
             brk = _breaks(s, s0_table, cd)
             cnt += _tally(zero, brk, flag, iy, t)
-            g = zero if brk else g
+            g = zero if brk else g * fac
             fx[iy, ix0 + t] += g * dir_x
             fy[iy, ix0 + t] += g * dir_y
             fx[jy, jx0 + t] -= g * dir_x
             fy[jy, jx0 + t] -= g * dir_y
             if want_energy:
-                escr[iy, ix0 + t] += zero if brk else qe * c * s * s
+                escr[iy, ix0 + t] += zero if brk else qe * c * s * s * fac
     else:  # same row, other end di = 1..3 columns on: via a scratch row (no loop-carried dependence)
         for t in range(n):
             cd = code[k, iy, ix0 + t]
             c = c_table[cd]
             s, g, dir_x, dir_y = _eval_bond(bond, c, oc, ux, uy, iy, ix0 + t, jy, jx0 + t)
+            fac = _softening(s, soft, cd, k, iy, ix0 + t)
             brk = _breaks(s, s0_table, cd)
             cnt += _tally(zero, brk, flag, iy, t)
-            g = zero if brk else g
+            g = zero if brk else g * fac
             tx[iy, t] = g * dir_x
             ty[iy, t] = g * dir_y
             if want_energy:
-                escr[iy, ix0 + t] += zero if brk else qe * c * s * s
+                escr[iy, ix0 + t] += zero if brk else qe * c * s * s * fac
         for t in range(n):
             fx[iy, ix0 + t] += tx[iy, t]
             fy[iy, ix0 + t] += ty[iy, t]
@@ -319,9 +368,10 @@ def _pair_row(iy, k, bond, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x
 
 
 @njit(inline="always", boundscheck=False)
-def _pair_break(iy, k, kk, bond, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len, weight_volume):
+def _pair_break(iy, k, kk, bond, ux, uy, code, c_table, s0_table, soft, off_di, off_dj, xi_x, xi_y, xi_len, weight_volume):
     """Zero both copies of the bonds of (row iy, offset k) stretched past s0
-    (the same stretch, bit for bit, as :func:`_pair_row`); return their energy (float64)."""
+    (the same stretch, bit for bit, as :func:`_pair_row`); return their energy (float64,
+    :func:`_break_energy`)."""
     jy = iy + off_dj[k]
     ix0, jx0, n = _segment(k, off_di, ux.shape[1])
     oc = _offset_constants(k, xi_x, xi_y, xi_len, weight_volume)
@@ -333,12 +383,12 @@ def _pair_break(iy, k, kk, bond, ux, uy, code, c_table, s0_table, off_di, off_dj
         if _breaks(s, s0_table, cd):
             code[k, iy, ix0 + t] = 0
             code[kk, jy, jx0 + t] = 0
-            energy += float(qe * c_table[cd] * s * s)
+            energy += _break_energy(qe, c_table[cd], s, soft, cd)
     return energy
 
 
 @njit(inline="always", boundscheck=False)
-def _pair_block_law(b, first_phase, bond, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len,
+def _pair_block_law(b, first_phase, bond, ux, uy, code, c_table, s0_table, soft, off_di, off_dj, xi_x, xi_y, xi_len,
                     weight_volume, half, opposite, want_energy, fx, fy, escr, tx, ty, flag, row_energy,
                     row_broken_energy, row_broken_count):
     """Rows ``b * BLOCK ...`` of :func:`pair_forces`, bond law ``bond``."""
@@ -360,11 +410,11 @@ def _pair_block_law(b, first_phase, bond, ux, uy, code, c_table, s0_table, off_d
         broken_energy = 0.0
         for h in range(half.shape[0]):
             k = half[h]
-            cnt = _pair_row(iy, k, bond, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len,
+            cnt = _pair_row(iy, k, bond, ux, uy, code, c_table, s0_table, soft, off_di, off_dj, xi_x, xi_y, xi_len,
                             weight_volume, want_energy, fx, fy, escr, tx, ty, flag)
             if cnt > 0:
                 broken += 2 * cnt
-                broken_energy += _pair_break(iy, k, opposite[k], bond, ux, uy, code, c_table, s0_table, off_di,
+                broken_energy += _pair_break(iy, k, opposite[k], bond, ux, uy, code, c_table, s0_table, soft, off_di,
                                              off_dj, xi_x, xi_y, xi_len, weight_volume)
         _row_totals(iy, want_energy, escr, broken_energy, broken, row_energy, row_broken_energy, row_broken_count)
 
@@ -373,10 +423,10 @@ def _block_for(bond):
     """:func:`_pair_block_law` for one bond law, as a :func:`~icepd.kernels.jit.loop_body` (compiled once)."""
 
     @loop_body()
-    def pair_block(b, first_phase, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len,
+    def pair_block(b, first_phase, ux, uy, code, c_table, s0_table, soft, off_di, off_dj, xi_x, xi_y, xi_len,
                    weight_volume, half, opposite, want_energy, fx, fy, escr, tx, ty, flag, row_energy,
                    row_broken_energy, row_broken_count):
-        _pair_block_law(b, first_phase, bond, ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len,
+        _pair_block_law(b, first_phase, bond, ux, uy, code, c_table, s0_table, soft, off_di, off_dj, xi_x, xi_y, xi_len,
                         weight_volume, half, opposite, want_energy, fx, fy, escr, tx, ty, flag, row_energy,
                         row_broken_energy, row_broken_count)
 
@@ -399,18 +449,18 @@ def _pair_sweep(linear: bool):
     """
 
     @kernel(parallel=True, boundscheck=False)
-    def pair_sweep(ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len, weight_volume, half,
+    def pair_sweep(ux, uy, code, c_table, s0_table, soft, off_di, off_dj, xi_x, xi_y, xi_len, weight_volume, half,
                    opposite, want_energy, fx, fy, escr, tx, ty, flag, row_energy, row_broken_energy,
                    row_broken_count):
         nblocks = (ux.shape[0] + BLOCK - 1) // BLOCK
         for phase in range(2):  # even blocks, then odd blocks
             for p in prange((nblocks + 1 - phase) // 2):
                 if linear:
-                    pair_block_linear(2 * p + phase, phase == 0, ux, uy, code, c_table, s0_table, off_di, off_dj,
+                    pair_block_linear(2 * p + phase, phase == 0, ux, uy, code, c_table, s0_table, soft, off_di, off_dj,
                                       xi_x, xi_y, xi_len, weight_volume, half, opposite, want_energy, fx, fy, escr,
                                       tx, ty, flag, row_energy, row_broken_energy, row_broken_count)
                 else:
-                    pair_block_nonlinear(2 * p + phase, phase == 0, ux, uy, code, c_table, s0_table, off_di,
+                    pair_block_nonlinear(2 * p + phase, phase == 0, ux, uy, code, c_table, s0_table, soft, off_di,
                                          off_dj, xi_x, xi_y, xi_len, weight_volume, half, opposite, want_energy, fx,
                                          fy, escr, tx, ty, flag, row_energy, row_broken_energy, row_broken_count)
 
@@ -421,7 +471,7 @@ def _pair_sweep(linear: bool):
 PAIR_SWEEPS = {False: _pair_sweep(False), True: _pair_sweep(True)}
 
 
-def pair_forces(ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len, weight_volume, half, opposite,
+def pair_forces(ux, uy, code, c_table, s0_table, soft, off_di, off_dj, xi_x, xi_y, xi_len, weight_volume, half, opposite,
                 linear, want_energy, fx, fy, escr, tx, ty, flag, row_energy, row_broken_energy, row_broken_count):
     """Internal force density of every node, each bond pair computed once; break overstretched bonds.
 
@@ -429,7 +479,12 @@ def pair_forces(ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_
         half: (H,) int64 offsets of the half stencil (:func:`half_stencil`)
         opposite: (K,) int64 index of the offset (-di, -dj)
         s0_table: as for :func:`gather_forces`, or None: no bond breaks (a
-            separate compiled loop without the test, for static solves)
+            separate compiled loop without the test, for static solves); with
+            softening bonds, the stretch at which a bond is spent and breaks
+        soft: None (brittle bonds), or ``(a1, b1, a2, b2, work, stretch_max)``
+            for softening bonds (:func:`_softening`; (C,) float64 tables and
+            the (K, NY, NX) float64 largest stretch of each bond, updated in
+            place on the half-stencil copies); float64 only
         tx, ty: (NY, NX) scratch, ``flag`` (NY, NX) uint8 scratch
     ``row_energy[iy]`` holds the energy of the pairs owned by row ``iy`` (both
     ends), ``row_broken_count[iy]`` twice the pairs it broke; the totals equal
@@ -444,7 +499,7 @@ def pair_forces(ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_
     Each combination of precision, ``linear`` and breaking (``s0_table`` None
     or not) is compiled on its first use only (:data:`PAIR_SWEEPS`).
     """
-    PAIR_SWEEPS[bool(linear)](ux, uy, code, c_table, s0_table, off_di, off_dj, xi_x, xi_y, xi_len, weight_volume,
+    PAIR_SWEEPS[bool(linear)](ux, uy, code, c_table, s0_table, soft, off_di, off_dj, xi_x, xi_y, xi_len, weight_volume,
                               half, opposite, want_energy, fx, fy, escr, tx, ty, flag, row_energy, row_broken_energy,
                               row_broken_count)
 

@@ -42,6 +42,13 @@ class BondSet:
         precrack_cut: (K, NY, NX) bool, removed by a pre-crack at t = 0
         c_table, s0_table: (C,) float64, bond constant (N/m^6) and critical stretch
         kind_table: (C,) int8, one of the KIND_* codes
+        softening: None for brittle bonds (``pmb``); for a softening law
+            (:mod:`icepd.core.softening`) its :class:`~icepd.core.softening.Shape`,
+            the same for every class: ``s0_table`` then holds each class's
+            strength stretch and a bond breaks at ``softening.ratio * s0``
+        stretch_max: (K, NY, NX) float64, each bond's largest stretch so far
+            (softening bonds only, else None); solver state like ``code``, kept
+            on the half-stencil copies (:func:`~icepd.kernels.bond_force.half_stencil`)
     """
 
     code: np.ndarray
@@ -51,6 +58,22 @@ class BondSet:
     c_table: np.ndarray
     s0_table: np.ndarray
     kind_table: np.ndarray
+    softening: object | None = None  # icepd.core.softening.Shape
+    stretch_max: np.ndarray | None = None
+
+    def soften(self, shape) -> None:
+        """Give the bonds the softening envelope ``shape`` (allocates :attr:`stretch_max`, zeros)."""
+        self.softening = shape
+        self.stretch_max = np.zeros(self.code.shape)
+
+    @property
+    def break_table(self) -> np.ndarray:
+        """(C,) the stretch at which each class breaks: ``s0`` (brittle) or ``sf`` (softening)."""
+        if self.softening is None:
+            return self.s0_table
+        from icepd.core.softening import kernel_tables
+
+        return kernel_tables(self.s0_table, self.softening)[0]
 
     @property
     def count(self) -> int:
@@ -66,7 +89,8 @@ class BondSet:
         return self.kind_table[codes]
 
     def nbytes(self) -> int:
-        return self.code.nbytes + self.initial_code.nbytes
+        extra = self.stretch_max.nbytes if self.stretch_max is not None else 0
+        return self.code.nbytes + self.initial_code.nbytes + extra
 
 
 def calibration_factor(lattice: Lattice) -> float:

@@ -136,6 +136,20 @@ def interior_critical_stretch(case: Case) -> float:
     return material.critical_stretch(m.Gc, m.E, case.horizon)
 
 
+def softening_law_for(case: Case, lattice: Lattice, c1: float, s0_pmb: float):
+    """The softening law of ``case`` on ``lattice`` (:func:`icepd.model.softening.softening_law`), calibrated
+    on the interior constant ``c1``; :class:`CaseError` naming the keys when the horizon is too large."""
+    from icepd.model.softening import softening_law
+
+    m = case.material
+    try:
+        return softening_law(
+            m.bond_law, lattice.stencil, c1, case.plate.thickness, m.E, m.Gc, m.tensile_strength, s0_pmb
+        )
+    except ValueError as exc:
+        raise CaseError(f"material.tensile_strength, material.Gc, grid.horizon: {exc}") from None
+
+
 def fitted_crystal(case: Case, lattice: Lattice, polycrystal: Polycrystal, constants: dict) -> np.ndarray:
     """Bond constants (G, D) N/m^6 of the fitted law at the grains' exact angles (:mod:`icepd.model.crystal_fit`).
 
@@ -238,6 +252,9 @@ def build_model(case: Case) -> Model:
         q11, q22, q12 = m.q11, m.q22, (m.q12 if m.q12 is not None else m.q22 / 3.0)
     c1 = kappa * material.c1_constant(q12, case.horizon, p.thickness)
     s0 = interior_critical_stretch(case)
+    soft = softening_law_for(case, lattice, c1, s0) if m.bond_law != "pmb" else None
+    if soft is not None:
+        s0 = soft.s0
     s0_gb = material.grain_boundary_critical_stretch(s0, m.gbc)
     constants = {
         "c1": c1,
@@ -248,6 +265,7 @@ def build_model(case: Case) -> Model:
         "q22": q22,
         "q12": q12,
     }
+    constants.update(soft.constants() if soft is not None else {"bond_law": "pmb"})
     polycrystal, grain, grain_direction = None, np.full(lattice.shape, -1, dtype=np.int32), None
     law = bondlib.BondLaw(c1=c1, s0_interior=s0, s0_grain_boundary=s0_gb)
     if m.model == "ice":
@@ -283,6 +301,8 @@ def build_model(case: Case) -> Model:
     loads = build_loads(case, lattice)
     segments = [(tuple(pc.start), tuple(pc.end)) for pc in case.precrack]
     bonds = bondlib.build_bonds(lattice, law, segments, loads.no_fail)
+    if soft is not None:
+        bonds.soften(soft.shape)
     check_precracks_cut(case, lattice, bonds)
     contact = build_contact(case, lattice, bondlib.stable_time_step(lattice, bonds, m.density), m.density, bonds)
     return Model(

@@ -73,8 +73,16 @@ class ForceField:
         self.precision = precision
         self.code = model.bonds.code
         self.c_table = np.ascontiguousarray(model.bonds.c_table, dtype=np.float64)
-        s0 = model.bonds.s0_table if breaking else np.full_like(model.bonds.s0_table, np.inf)
+        bonds = model.bonds
+        s0 = bonds.break_table if breaking else np.full_like(bonds.s0_table, np.inf)
         self.s0_table = np.ascontiguousarray(s0, dtype=np.float64)
+        #: the kernel's softening tables (``soft`` of :func:`~icepd.kernels.bond_force.pair_forces`), None
+        #: for brittle bonds; without ``breaking`` the bonds stay elastic
+        self.soft = None
+        if bonds.softening is not None and breaking:
+            from icepd.core.softening import kernel_tables
+
+            self.soft = (*kernel_tables(bonds.s0_table, bonds.softening)[1:], bonds.stretch_max)
         self.di = np.ascontiguousarray(st.di, dtype=np.int64)
         self.dj = np.ascontiguousarray(st.dj, dtype=np.int64)
         self.xi_x = np.ascontiguousarray(st.di * lat.dx, dtype=np.float64)
@@ -88,6 +96,8 @@ class ForceField:
         pairwise = int(np.abs(st.dj).max(initial=0)) <= BLOCK and codes_symmetric(self.code, st)
         self.kernel = "pair" if pairwise else "gather"
         single = precision == "float32"
+        if self.soft is not None and (single or not pairwise):
+            raise ValueError("softening bonds need the pair kernel in float64")
         if single and not pairwise:
             raise ValueError(
                 "precision 'float32' needs the pair kernel: both copies of every bond must have the same "
@@ -162,6 +172,7 @@ class ForceField:
             self.code,
             c,
             s0 if self.breaking else None,
+            self.soft,
             self.di,
             self.dj,
             xx,

@@ -23,6 +23,7 @@ import numpy as np
 from icepd.kernels.bond_state import damage
 from icepd.kernels.integrate import kick_drift, masked_square_sum, sparse_dot
 from icepd.model import Model
+from icepd.model.softening import softening_dissipation
 from icepd.solvers.contact import ContactForce
 from icepd.solvers.forces import ForceField
 
@@ -100,6 +101,8 @@ class VerletState:
             arrays["u_single"] = self.field.u_single
         if self.ramped:
             arrays["force_driven"] = self.force_driven
+        if self.model.bonds.stretch_max is not None:  # softening bonds: their largest stretch is state too
+            arrays["stretch_max"] = self.model.bonds.stretch_max
         return arrays
 
     def checkpoint_scalars(self) -> dict:
@@ -239,8 +242,9 @@ def observe(st: VerletState, step: int, elastic: float, observers: Sequence[Obse
     """The history row of ``step``: the energies (J), broken pairs and every observer's entries."""
     rho, volume = st.model.density, st.model.lattice.volume
     kinetic = 0.5 * rho * volume * masked_square_sum(st.v, st.free_u8, st.row_scratch)
+    dissipated = st.dissipated + softening_dissipation(st.model.lattice, st.model.bonds)
     state = DynamicState(
-        step, step * st.dt, st.u, st.v, st.field.force, elastic, kinetic, st.work, st.dissipated, st.broken_total
+        step, step * st.dt, st.u, st.v, st.field.force, elastic, kinetic, st.work, dissipated, st.broken_total
     )
     row = {
         "step": step,
@@ -248,7 +252,7 @@ def observe(st: VerletState, step: int, elastic: float, observers: Sequence[Obse
         "kinetic_energy": kinetic,
         "elastic_energy": elastic,
         "external_work": st.work,
-        "dissipated_energy": st.dissipated,
+        "dissipated_energy": dissipated,
         "broken_bonds": st.broken_total,
     }
     for obs in observers:

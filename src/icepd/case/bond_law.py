@@ -1,0 +1,43 @@
+"""Rules across keys for the bond law (``material.bond_law`` and what it needs)."""
+
+from __future__ import annotations
+
+from icepd.case.schema import Case, CaseError
+
+
+def check_bond_law(case: Case) -> None:
+    """:class:`CaseError` for a bond law without what it needs, or keys it would ignore.
+
+    The horizon limit of the bilinear law (``sf > s0``) needs the lattice sum
+    and is checked when the model is built (:mod:`icepd.model.softening`).
+    """
+    m, s = case.material, case.solver
+    if m.bond_law == "pmb":
+        if m.tensile_strength is not None:
+            raise CaseError(
+                "material.tensile_strength: used only by a softening material.bond_law ('trilinear' or "
+                "'bilinear'; the 'pmb' bonds' strength follows from Gc and the horizon, Eq 7); set bond_law "
+                "= 'trilinear' or remove it"
+            )
+        return
+    if m.tensile_strength is None:
+        raise CaseError(
+            f"material.tensile_strength: required for material.bond_law = {m.bond_law!r} (f_t in Pa; "
+            "freshwater ice 0.7-3 MPa)"
+        )
+    if m.critical_stretch is not None:
+        raise CaseError(
+            f"material.critical_stretch: not used by material.bond_law = {m.bond_law!r} (its stretches "
+            "follow from tensile_strength, E and Gc); remove it"
+        )
+    if s.precision == "float32":
+        raise CaseError(
+            f"solver.precision: material.bond_law = {m.bond_law!r} runs in float64 only (the bonds' "
+            "largest stretch is float64 state); use solver.precision = 'float64'"
+        )
+    if s.kind == "quasistatic":
+        raise CaseError(
+            f"solver.kind: material.bond_law = {m.bond_law!r} is not yet supported by the quasi-static "
+            "solver (its sequentially linear method breaks brittle bonds); use solver.kind = 'dynamic' "
+            "with a slow velocity condition, or bond_law = 'pmb'"
+        )

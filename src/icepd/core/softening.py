@@ -1,0 +1,171 @@
+"""Softening bond laws: a bond with a tensile strength and a fracture energy.
+
+The paper's bonds are brittle (prototype microelastic brittle, "pmb"): the
+force grows linearly with the stretch up to the critical stretch of Eq 7 and
+drops to zero there.  Eq 7 ties that critical stretch to the horizon
+(``s0 ~ delta^-1/2``), so the strength of a brittle-bond specimen is set by
+the grid, not by the ice (docs/strength.md).
+
+A softening law gives every bond a strength stretch ``s0`` and a final
+stretch ``sf``: per unit bond constant the force-stretch envelope is
+``phi(s) = s`` up to ``s0``, then falls to zero at ``sf``:
+
+- ``"bilinear"`` (Zaccariotto et al. 2015): linearly from ``(s0, s0)`` to ``(sf, 0)``;
+- ``"trilinear"`` (Hobbs et al. 2022, pypd): steeply to ``(s1, beta s0)``, then
+  linearly to ``(sf, 0)``, with ``beta`` = :data:`TRILINEAR_BETA` (Hobbs et al.'s
+  0.25).  icepd fixes the kink at ``s1`` = :data:`TRILINEAR_KINK` ``* s0``
+  (Hobbs et al. tie ``s1 - s0`` to ``sf - s0``, which makes the steep part, and
+  with it the strength, follow the horizon: docs/strength.md, "Softening bonds").
+
+Both envelopes are ``phi = min(s, max(a1 - b1 s, a2 - b2 s))`` (two lines;
+the bilinear law's second line is 0).  A bond stretched to ``h`` (its largest
+stretch so far) unloads and reloads along the secant to the origin: the
+factor on its elastic force is ``phi(h) / h = min(1, max(a1 / h - b1, a2 / h - b2))``,
+clamped at 0.  In compression a softened bond keeps its full stiffness (the
+crack faces close).
+
+Every class's stretches are ``s0`` times the law's shape (``kink``, ``beta``,
+``ratio = sf / s0``), so grain-boundary bonds (``s0_GB = gbc s0``) keep the
+shape with ``gbc`` times the strength and ``gbc^2`` times the fracture energy.
+Everything here is per unit bond constant and dimensionless (stretches);
+multiply by ``c |xi| w V`` for the energy of a bond pair (J).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+#: the bond laws a case may choose (``material.bond_law``)
+BOND_LAWS = ("pmb", "bilinear", "trilinear")
+SOFTENING_LAWS = ("bilinear", "trilinear")
+#: trilinear law: the force at the kink, as a fraction of the peak (Hobbs et al. 2022)
+TRILINEAR_BETA = 0.25
+#: trilinear law: the kink's stretch over the strength stretch, s1 / s0 (icepd's choice)
+TRILINEAR_KINK = 1.5
+
+
+@dataclass(frozen=True)
+class Shape:
+    """The shape of a softening envelope in units of ``s0``.
+
+    ``kink = s1 / s0`` and ``beta`` (force at the kink over the peak); the
+    bilinear law has ``kink = ratio``, ``beta = 0``.  ``ratio = sf / s0``.
+    """
+
+    kink: float
+    beta: float
+    ratio: float
+
+    @property
+    def bilinear(self) -> bool:
+        return self.beta == 0.0
+
+    def area(self, s0):
+        """Area under the envelope per unit c (the energy a bond takes to break), ``s0`` any shape."""
+        s0 = np.asarray(s0, dtype=np.float64)
+        if self.bilinear:
+            return 0.5 * s0 * s0 * self.ratio
+        k, b, r = self.kink, self.beta, self.ratio
+        return 0.5 * s0 * s0 * (1.0 + (k - 1.0) * (1.0 + b) + (r - k) * b)
+
+    def lines(self, s0):
+        """``(a1, b1, a2, b2)``: the envelope's two softening lines ``phi = a - b s`` at strength stretch ``s0``."""
+        s0 = np.asarray(s0, dtype=np.float64)
+        k, beta, r = self.kink, self.beta, self.ratio
+        if self.bilinear:
+            return s0 * r / (r - 1.0), np.full_like(s0, 1.0 / (r - 1.0)), np.zeros_like(s0), np.zeros_like(s0)
+        a1 = s0 * (k - beta) / (k - 1.0)
+        b1 = (1.0 - beta) / (k - 1.0)
+        a2 = beta * s0 * r / (r - k)
+        b2 = beta / (r - k)
+        return a1, np.full_like(s0, b1), a2, np.full_like(s0, b2)
+
+
+def shape_for(law: str, s0: float, area: float) -> Shape:
+    """The shape of ``law`` ("bilinear" or "trilinear") whose envelope area at strength stretch ``s0``
+    is ``area`` (per unit c).  Its ratio may be <= kink (no valid law): the caller checks."""
+    if law == "bilinear":
+        ratio = 2.0 * area / (s0 * s0)
+        return Shape(kink=ratio, beta=0.0, ratio=ratio)
+    if law != "trilinear":
+        raise ValueError(f"unknown softening law {law!r}; one of {SOFTENING_LAWS}")
+    k, b = TRILINEAR_KINK, TRILINEAR_BETA
+    before_tail = 1.0 + (k - 1.0) * (1.0 + b)
+    ratio = k + (2.0 * area / (s0 * s0) - before_tail) / b
+    return Shape(kink=k, beta=b, ratio=ratio)
+
+
+def minimum_area_factor(law: str) -> float:
+    """The envelope area, in units of ``s0^2 / 2``, below which ``law`` has no tail (sf <= s1)."""
+    return 1.0 if law == "bilinear" else 1.0 + (TRILINEAR_KINK - 1.0) * (1.0 + TRILINEAR_BETA)
+
+
+def kernel_tables(s0_table: np.ndarray, shape: Shape) -> tuple[np.ndarray, ...]:
+    """The per-class tables the force kernel's softening law reads.
+
+    ``s0_table`` (C,): each class's strength stretch (inf: unbreakable or no bond).
+    Returns ``(sf_table, a1, b1, a2, b2, work)``: the stretch at which a bond breaks,
+    the two lines of :meth:`Shape.lines`, and twice the envelope area (so that
+    ``qe c work`` is the energy a broken pair dissipated).  Unbreakable classes get
+    ``sf = a1 = inf`` and zeros: factor 1 for ever.
+    """
+    s0 = np.asarray(s0_table, dtype=np.float64)
+    finite = np.isfinite(s0)
+    s0f = np.where(finite, s0, 1.0)
+    a1, b1, a2, b2 = shape.lines(s0f)
+    sf = np.where(finite, shape.ratio * s0f, np.inf)
+    work = np.where(finite, 2.0 * shape.area(s0f), 0.0)
+    return (
+        sf,
+        np.where(finite, a1, np.inf),
+        np.where(finite, b1, 0.0),
+        np.where(finite, a2, 0.0),
+        np.where(finite, b2, 0.0),
+        work,
+    )
+
+
+def envelope(h, s0, shape: Shape) -> np.ndarray:
+    """The force per unit c on the envelope at stretch ``h`` (elementwise; ``s0`` finite)."""
+    h = np.asarray(h, dtype=np.float64)
+    a1, b1, a2, b2 = shape.lines(np.broadcast_to(np.asarray(s0, dtype=np.float64), h.shape))
+    soft = np.maximum(a1 - b1 * h, a2 - b2 * h)
+    return np.where(h <= s0, h, np.clip(soft, 0.0, None))
+
+
+def dissipated_work(h, s0, shape: Shape) -> np.ndarray:
+    """Energy per unit c a softening bond has dissipated at largest stretch ``h`` (elementwise).
+
+    The work along the envelope up to ``h`` less what the secant gives back on
+    unloading, ``phi(h) h / 2``: 0 up to ``s0``, all of :meth:`Shape.area` from ``sf`` on.
+    ``s0`` finite (the caller leaves out unbreakable classes).
+    """
+    h = np.asarray(h, dtype=np.float64)
+    s0 = np.broadcast_to(np.asarray(s0, dtype=np.float64), h.shape)
+    s1 = shape.kink * s0
+    sf = shape.ratio * s0
+    hc = np.clip(h, s0, sf)
+    phi = envelope(hc, s0, shape)
+    # work along the envelope: the rise, then trapezoids of the two softening lines
+    on_first = np.minimum(hc, s1)
+    phi_first = envelope(on_first, s0, shape)
+    work = 0.5 * s0 * s0 + 0.5 * (s0 + phi_first) * (on_first - s0)
+    beyond = np.maximum(hc - s1, 0.0)
+    work = work + np.where(beyond > 0.0, 0.5 * (envelope(s1, s0, shape) + phi) * beyond, 0.0)
+    return np.where(h > s0, work - 0.5 * phi * hc, 0.0)
+
+
+def horizon_limit(E: float, Gc: float, tensile_strength: float, cut_factor: float, law: str) -> float:
+    """The largest horizon (m) for which ``law`` has a tail (``sf`` beyond the kink) at ``s0 = f_t / E``.
+
+    ``cut_factor``: the lattice's cut energy per unit crack area divided by
+    ``E``, the horizon and the envelope area (dimensionless; about the same at
+    any horizon for a given ``delta / dx``; ``9 / (2 pi)`` in the continuum).  The
+    envelope area ``Gc / (cut_factor E delta)`` must exceed
+    ``minimum_area_factor * s0^2 / 2``: ``delta < 2 E Gc / (cut_factor m f_t^2)``, about
+    1.4 ``l_ch`` for the bilinear law and 0.86 ``l_ch`` for the trilinear one
+    (``l_ch = E Gc / f_t^2``, Hillerborg's characteristic length).
+    """
+    return 2.0 * E * Gc / (cut_factor * minimum_area_factor(law) * tensile_strength**2)
