@@ -227,3 +227,17 @@ def test_a_horizon_too_large_for_the_law_is_refused_with_the_limit():
     case = plate_case(**{"material.tensile_strength": 20.0e6})
     with pytest.raises(CaseError, match=r"material\.tensile_strength.*horizon.*limit is"):
         build_model(case)
+
+
+@pytest.mark.parametrize("law, area", [("trilinear", 10.0), ("trilinear", 40.0), ("bilinear", 3.0)])
+def test_saw_tooth_keeps_the_strength_and_the_fracture_energy(law, area):
+    """The quasi-static saw-tooth: tooth 0 fails at s0 with the full stiffness (the strength exactly),
+    stiffness falls tooth by tooth, every failure point lies on the (stretched) envelope below the
+    peak, and the teeth dissipate exactly the envelope's area (1e-12)."""
+    shape = softening.shape_for(law, 1.0, area)
+    tau, g = softening.saw_tooth(shape)
+    assert tau[0] == 1.0 and g[0] == 1.0
+    assert np.all(np.diff(tau) > 0) and np.all(np.diff(g) < 0) and g[-1] > 0
+    assert np.all(g[1:] * tau[1:] < 1.0)  # below the peak after it
+    dissipated = np.sum(0.5 * (g - np.append(g[1:], 0.0)) * tau * tau)
+    assert dissipated == pytest.approx(float(shape.area(1.0)), rel=1e-12)

@@ -169,3 +169,54 @@ def horizon_limit(E: float, Gc: float, tensile_strength: float, cut_factor: floa
     (``l_ch = E Gc / f_t^2``, Hillerborg's characteristic length).
     """
     return 2.0 * E * Gc / (cut_factor * minimum_area_factor(law) * tensile_strength**2)
+
+
+#: teeth of the saw-tooth that replaces a softening envelope in the quasi-static solver (default)
+SAW_TEETH = 16
+
+
+def saw_tooth(shape: Shape, teeth: int = SAW_TEETH) -> tuple[np.ndarray, np.ndarray]:
+    """The saw-tooth of ``shape`` for the sequentially linear (quasi-static) solver, in units of ``s0``.
+
+    Rots' sequentially linear analysis replaces a softening law by a series of
+    linear "teeth": tooth ``n`` has stiffness factor ``g[n]`` (``g[0] = 1``) and
+    fails at stretch ``tau[n] s0``, where the bond drops to tooth ``n + 1``; after
+    the last tooth it breaks.  Each tooth's failure point lies on the envelope
+    (``g[n] tau[n] = phi(tau[n])``: the peak is exactly the strength, tooth 0
+    fails at ``s0``), the teeth fall on points spaced evenly in stretch along each
+    softening line (a quarter of them on the trilinear law's steep line), and the
+    softening part of the envelope is stretched by the factor that makes the
+    teeth's dissipated energy ``sum_n (g[n] - g[n+1]) tau[n]^2 / 2`` equal the
+    envelope's area (Gc exactly, as the dynamic law; the saw-tooth lies below the
+    envelope, so the factor is >= 1 and tends to 1 with more teeth).
+
+    Returns ``(tau, g)``, each (teeth,) float64.
+    """
+    from scipy.optimize import brentq
+
+    if teeth < 2:
+        raise ValueError(f"a saw-tooth needs at least 2 teeth, got {teeth}")
+    if shape.bilinear:
+        points = np.linspace(1.0, shape.ratio, teeth + 1)[1:-1]
+    else:
+        steep = max(1, teeth // 4)
+        points = np.concatenate(
+            [
+                np.linspace(1.0, shape.kink, steep + 1)[1:],
+                np.linspace(shape.kink, shape.ratio, teeth - steep + 1)[1:-1],
+            ]
+        )
+
+    def teeth_at(scale: float) -> tuple[np.ndarray, np.ndarray]:
+        tau = np.concatenate([[1.0], 1.0 + scale * (points - 1.0)])
+        g = np.concatenate([[1.0], envelope(points, 1.0, shape) / tau[1:]])  # phi(points) at the stretched tau
+        return tau, g
+
+    def dissipated(scale: float) -> float:
+        tau, g = teeth_at(scale)
+        return float(np.sum(0.5 * (g - np.append(g[1:], 0.0)) * tau * tau))
+
+    area = float(shape.area(1.0))
+    scale = brentq(lambda a: dissipated(a) - area, 1.0, 4.0, xtol=1e-14, rtol=1e-13)
+    return teeth_at(scale)
+
