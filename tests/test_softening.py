@@ -241,3 +241,47 @@ def test_saw_tooth_keeps_the_strength_and_the_fracture_energy(law, area):
     assert np.all(g[1:] * tau[1:] < 1.0)  # below the peak after it
     dissipated = np.sum(0.5 * (g - np.append(g[1:], 0.0)) * tau * tau)
     assert dissipated == pytest.approx(float(shape.area(1.0)), rel=1e-12)
+
+
+# --------------------------------------------------------------------------- strength of a specimen
+
+TENSION = {
+    "plate": {"lx": 0.010, "ly": 0.010, "thickness": 0.001},
+    "grid": {"nx": 25, "ny": 25},
+    "material": {"model": "isotropic", "E": E, "Gc": GC, "bond_law": "trilinear", "tensile_strength": F_T},
+    "solver": {"kind": "quasistatic", "kinematics": "linear", "load_steps": 40},
+    "strength": {"measure": "tension"},
+    "bc": [
+        {"name": "bottom", "type": "fixed", "edge": "bottom", "components": ["y"], "no_fail": True},
+        {"name": "pin", "type": "pin", "at": [0.005, 0.0002], "components": ["x"]},
+        {"name": "top", "type": "displacement", "edge": "top", "component": "y", "value": 1.0e-5, "no_fail": True},
+    ],
+}
+
+
+def tension_strength(n: int) -> dict:
+    import icepd
+
+    data = copy.deepcopy(TENSION)
+    data["grid"] = {"nx": n, "ny": n}
+    data["bc"][1]["at"] = [0.005, 0.5 * 0.010 / n]
+    return icepd.run(case_from_dict(data), figures=False).summary
+
+
+def test_quasistatic_tension_strength_is_the_tensile_strength():
+    """A 10 x 10 mm plate pulled to complete failure by the quasi-static solver on the saw-tooth
+    (25 x 25, delta = 1.2 mm): 1.888 MPa = 0.944 f_t (measured 0.94401), the shortfall the free
+    edges' missing bonds give (the apparent modulus is 0.922 E here, 0.960 E at 50 x 50; the
+    strength is the same there, docs/strength.md); the crack dissipates at least Gc over the section."""
+    s = tension_strength(25)
+    assert s["strength"] / F_T == pytest.approx(0.94401, rel=1e-3)
+    assert s["complete_failure"]
+    assert s["dissipated_energy"] >= GC * 0.010 * 0.001
+
+
+@pytest.mark.slow
+def test_tension_strength_does_not_depend_on_the_horizon():
+    """Halving dx and delta (25 -> 50 nodes across) changes the strength by 0.014% (1.88802 and
+    1.88776 MPa); with brittle bonds it rises by 1.39-1.43 (s0 ~ delta^-1/2)."""
+    coarse, fine = tension_strength(25), tension_strength(50)
+    assert fine["strength"] / coarse["strength"] == pytest.approx(1.0, abs=2e-3)

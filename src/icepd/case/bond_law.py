@@ -35,9 +35,3 @@ def check_bond_law(case: Case) -> None:
             f"solver.precision: material.bond_law = {m.bond_law!r} runs in float64 only (the bonds' "
             "largest stretch is float64 state); use solver.precision = 'float64'"
         )
-    if s.kind == "quasistatic":
-        raise CaseError(
-            f"solver.kind: material.bond_law = {m.bond_law!r} is not yet supported by the quasi-static "
-            "solver (its sequentially linear method breaks brittle bonds); use solver.kind = 'dynamic' "
-            "with a slow velocity condition, or bond_law = 'pmb'"
-        )

@@ -227,6 +227,14 @@ class SolverSpec:
         "equilibrium after every round); 'local', a window around the broken bonds, then a global check "
         "(faster; docs/strength.md)",
     )
+    teeth: int = _spec(
+        16,
+        kind=int,
+        check=lambda v: (v >= 2, "must be >= 2"),
+        doc="quasistatic with a softening bond_law: teeth of the saw-tooth that replaces the softening "
+        "envelope (Rots' sequentially linear analysis: the strength and Gc are exact for any count, the "
+        "curve between them finer with more teeth; each bond fails once per tooth)",
+    )
 
 
 BC_TYPES = ("fixed", "velocity", "traction", "pin", "displacement", "force")

@@ -219,4 +219,3 @@ def saw_tooth(shape: Shape, teeth: int = SAW_TEETH) -> tuple[np.ndarray, np.ndar
     area = float(shape.area(1.0))
     scale = brentq(lambda a: dissipated(a) - area, 1.0, 4.0, xtol=1e-14, rtol=1e-13)
     return teeth_at(scale)
-

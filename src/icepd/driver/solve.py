@@ -92,6 +92,7 @@ def run_case(case, model: Model, quiet: bool = True, checkpoint=None) -> tuple[Q
         breaking=case.breaking,
         snapshot_every=s.snapshot_every,
         cascade=s.cascade,
+        teeth=s.teeth,
         quiet=quiet,
         checkpoint=checkpoint,
     )

@@ -78,13 +78,16 @@ from icepd.solvers.quasistatic_state import (
     end_step,
     grid_field,
     history_arrays,
+    inverse_critical_stretch,
     new_state,
     record_path_point,
     restored_state,
     solves_in_step,
     state_arrays,
+    stiffness_shares,
     summary,
 )
+from icepd.solvers.stiffness import bond_stiffness
 
 __all__ = [
     "AXIS",
@@ -132,6 +135,7 @@ def solve_quasistatic(
     breaking: bool = True,
     snapshot_every: int = 0,
     cascade: str = "global",
+    teeth: int = 16,
     quiet: bool = True,
     checkpoint=None,
 ) -> QuasiStaticResult:
@@ -161,6 +165,11 @@ def solve_quasistatic(
     without overstretched bonds; they can break the bonds of an unstable
     event in a different order, so the state after the event may differ.
 
+    Softening bonds (``material.bond_law``) follow their saw-tooth of ``teeth`` teeth
+    (:func:`icepd.core.softening.saw_tooth`): a bond reaching its present tooth's critical stretch drops
+    to the next tooth's stiffness instead of breaking (the same events, stable or snap-back), and breaks
+    after its last tooth; ``alive`` stays "not yet broken" and the solver sees the stiffness shares.
+
     ``checkpoint`` (an :class:`icepd.solvers.checkpoint.Checkpointer`, or None) writes the state after
     a load step when one is due (every ``checkpoint.every`` steps, by wall time, or when SIGTERM /
     SIGINT asked to stop, which then raises :class:`icepd.solvers.checkpoint.Interrupted`); with a
@@ -178,6 +187,7 @@ def solve_quasistatic(
         breaking=breaking,
         snapshot_every=snapshot_every,
         cascade=cascade,
+        teeth=teeth,
     )
     if checkpoint is not None and checkpoint.state is not None:
         state = resume_state(problem, checkpoint)
@@ -220,10 +230,11 @@ def resume_state(problem: Problem, checkpoint) -> SolveState:
 
 
 def unit_solution(problem: Problem, alive: np.ndarray, start: np.ndarray | None = None) -> UnitSolution:
-    """Steps 1 and 5: solve ``K u1 = f(1)`` for the bonds ``alive`` (nb,) bool, the prescribed components at
+    """Steps 1 and 5: solve ``K u1 = f(1)`` for the bonds ``alive`` (nb,) bool, or their stiffness shares
+    (float, :func:`~.quasistatic_state.stiffness_shares`), the prescribed components at
     their final values; ``start`` (n_free,) m, the previous ``u_free``, starts the iterative solve."""
     bonds = problem.bonds
-    k_alive = np.where(alive, bonds.stiffness, 0.0)
+    k_alive = bond_stiffness(bonds.stiffness, alive)
     rhs = problem.body_force - bonds.B.T @ (k_alive * (bonds.B @ problem.prescribed))
     u_free = problem.solver.solve(alive, rhs[problem.solver.dofs], start)
     u = problem.prescribed.copy()
@@ -249,19 +260,43 @@ def next_failure(problem: Problem, state: SolveState, target: float) -> Failure 
     """Step 2: the next failure, or None when no intact bond reaches ``(1 - break_band) s0`` before the load
     factor ``target``."""
     unit = state.unit
-    ratio = np.where(state.alive, unit.elongation * problem.inverse_length * problem.inverse_critical_stretch, 0.0)
+    inverse = inverse_critical_stretch(problem, state)
+    ratio = np.where(state.alive, unit.elongation * problem.inverse_length * inverse, 0.0)
     largest = float(ratio.max()) if ratio.size else 0.0
     if largest * target < 1.0 - problem.break_band:
         return None
     return Failure(1.0 / largest, ratio)
 
 
-def break_bonds(problem: Problem, state: SolveState, broken: np.ndarray, elongation: np.ndarray) -> None:
+def fail_bonds(problem: Problem, state: SolveState, failing: np.ndarray, elongation: np.ndarray) -> None:
+    """The bonds ``failing`` (indices into the bond list) reach their critical stretch at the elongations
+    ``elongation`` (nb,) m: brittle bonds break (:func:`break_bonds`); softening bonds drop to their next
+    tooth (Rots' sequentially linear analysis), and break after their last one.  The energy the drop
+    releases, ``k (g_n - g_n+1) e^2 / 2``, counts as dissipated."""
+    if state.tooth is None:
+        break_bonds(problem, state, failing, elongation)
+        return
+    g = problem.saw_g
+    tooth = state.tooth[failing]
+    last = tooth == len(g) - 1
+    after = np.where(last, 0.0, g[np.minimum(tooth + 1, len(g) - 1)])
+    state.dissipated += 0.5 * float(
+        np.sum(problem.bonds.stiffness[failing] * (g[tooth] - after) * elongation[failing] ** 2)
+    )
+    state.tooth[failing[~last]] += 1
+    break_bonds(problem, state, failing[last], elongation, stored_energy=False)
+
+
+def break_bonds(
+    problem: Problem, state: SolveState, broken: np.ndarray, elongation: np.ndarray, stored_energy: bool = True
+) -> None:
     """Break the bonds ``broken`` (indices into the bond list) at the elongations ``elongation`` (nb,) m:
     they leave ``alive``, both directions get code 0 in ``model.bonds.code``, the energy they stored
-    counts as dissipated, and they count as broken."""
+    counts as dissipated (unless ``stored_energy`` is False: :func:`fail_bonds` counted it), and they
+    count as broken."""
     bonds = problem.bonds
-    state.dissipated += 0.5 * float(np.sum(bonds.stiffness[broken] * elongation[broken] ** 2))
+    if stored_energy:
+        state.dissipated += 0.5 * float(np.sum(bonds.stiffness[broken] * elongation[broken] ** 2))
     state.alive[broken] = False
     code = problem.model.bonds.code
     code[bonds.k[broken], bonds.iy[broken], bonds.ix[broken]] = 0
@@ -277,7 +312,7 @@ def break_round(problem: Problem, state: SolveState, failure: Failure) -> None:
     more breaks (the critical bond and its ties)."""
     lam = state.load_factor
     over = np.flatnonzero(state.alive & (failure.stretch_ratio * lam >= 1.0 - problem.break_band))
-    break_bonds(problem, state, over, lam * state.unit.elongation)
+    fail_bonds(problem, state, over, lam * state.unit.elongation)
     state.rounds += 1
 
 
@@ -306,12 +341,13 @@ def local_cascade(problem: Problem, state: SolveState) -> None:
     for _ in range(problem.max_solves):
         # (lambda e) / |xi| / s0: the product in another order than Failure.stretch_ratio * lambda of the
         # other rounds (the last bit can differ; kept so the rounds break the bonds they always broke)
-        ratio = elongation * problem.inverse_length * problem.inverse_critical_stretch
+        ratio = elongation * problem.inverse_length * inverse_critical_stretch(problem, state)
         over = np.flatnonzero(state.alive & (ratio >= critical))
         if len(over) == 0:
             return
-        break_bonds(problem, state, over, elongation)
-        problem.local.relax(u, lam, problem.bonds.i[over], problem.bonds.j[over], state.alive)
+        fail_bonds(problem, state, over, elongation)
+        shares = stiffness_shares(problem, state)
+        problem.local.relax(u, lam, problem.bonds.i[over], problem.bonds.j[over], shares)
         elongation = problem.bonds.B @ u
         state.rounds += 1
 
@@ -330,7 +366,7 @@ def load_step(problem: Problem, state: SolveState, step: int) -> None:
             break_round(problem, state, failure)
         else:  # 4. snap-back: the current displacement already overstretches a bond
             snap_back(problem, state, failure)
-        state.unit = unit_solution(problem, state.alive, state.unit.u_free)  # 5. re-solve on the bonds left
+        state.unit = unit_solution(problem, stiffness_shares(problem, state), state.unit.u_free)  # 5. re-solve
         # the equilibrium after the failures, at the same displacement (the external work along this
         # vertical drop is that of dead loads only)
         record_path_point(problem, state)

@@ -92,6 +92,9 @@ class Problem:
         reaction_dofs: ``reaction_<name>_<x|y>`` -> the dofs of each condition's nodes in that component
         load_steps, break_band, max_solves, stop_force_fraction, snapshot_every, cascade: the options
             of :func:`~.quasistatic.solve_quasistatic`
+        saw_tau, saw_g: softening bonds: the saw-tooth (:func:`icepd.core.softening.saw_tooth`), each
+            (T,): tooth n fails at ``saw_tau[n] s0`` with ``saw_g[n]`` of the bond's stiffness; None for
+            brittle bonds (or without breaking)
     """
 
     model: Model
@@ -114,6 +117,8 @@ class Problem:
     stop_force_fraction: float
     snapshot_every: int
     cascade: str
+    saw_tau: np.ndarray | None = None
+    saw_g: np.ndarray | None = None
 
 
 def set_up(
@@ -126,6 +131,7 @@ def set_up(
     breaking: bool,
     snapshot_every: int,
     cascade: str,
+    teeth: int = 16,
 ) -> Problem:
     """The fixed linear system of ``model`` with the run's options (those of ``solve_quasistatic``).
 
@@ -148,6 +154,11 @@ def set_up(
         else LocalRelaxation(bonds, ~fixed_dof, body_force, lat.shape, radius=LOCAL_RADIUS * width, width=width)
     )
     breakable = np.isfinite(bonds.s0) & breaking
+    saw_tau = saw_g = None
+    if model.bonds.softening is not None and breaking:
+        from icepd.core.softening import saw_tooth
+
+        saw_tau, saw_g = saw_tooth(model.bonds.softening, teeth)
     return Problem(
         model=model,
         bonds=bonds,
@@ -169,6 +180,8 @@ def set_up(
         stop_force_fraction=stop_force_fraction,
         snapshot_every=snapshot_every,
         cascade=cascade,
+        saw_tau=saw_tau,
+        saw_g=saw_g,
     )
 
 

@@ -17,6 +17,7 @@ import numpy as np
 
 from icepd.model.bonds import damage
 from icepd.solvers.quasistatic_problem import Problem
+from icepd.solvers.stiffness import bond_stiffness
 
 #: the per-step history, in this order (the ``reaction_<name>_<x|y>`` entries follow)
 HISTORY_KEYS = (
@@ -90,7 +91,8 @@ class SolveState:
     """Everything a quasi-static solve changes.
 
     Attributes:
-        alive: (nb,) bool, the intact bonds
+        alive: (nb,) bool, the intact bonds (softening bonds: not yet past their last tooth)
+        tooth: (nb,) int16, each softening bond's tooth (:attr:`Problem.saw_tau`); None for brittle bonds
         unit: the unit solution for ``alive``
         initial_stiffness: control force per control displacement of the intact specimen (N/m)
         load_factor: ``lambda``, the fraction of the final prescribed displacements applied now
@@ -138,6 +140,23 @@ class SolveState:
     )
     peak: Peak = field(default_factory=Peak)
     snapshots: list = field(default_factory=list)
+    tooth: np.ndarray | None = None
+
+
+def stiffness_shares(problem: Problem, state: SolveState) -> np.ndarray:
+    """(nb,) the bonds' share of their stiffness, as :func:`~.stiffness.bond_stiffness` takes it:
+    ``state.alive`` (bool) for brittle bonds, each softening bond's tooth (``saw_g[tooth]``, 0 once broken)."""
+    if state.tooth is None:
+        return state.alive
+    return np.where(state.alive, problem.saw_g[state.tooth], 0.0)
+
+
+def inverse_critical_stretch(problem: Problem, state: SolveState) -> np.ndarray:
+    """(nb,) ``1 / s0`` of the bonds' present critical stretch: the brittle one, or the present tooth's
+    ``saw_tau[tooth] s0`` (0 where a bond cannot break)."""
+    if state.tooth is None:
+        return problem.inverse_critical_stretch
+    return problem.inverse_critical_stretch / problem.saw_tau[state.tooth]
 
 
 def new_state(problem: Problem, alive: np.ndarray, unit: UnitSolution) -> SolveState:
@@ -147,6 +166,7 @@ def new_state(problem: Problem, alive: np.ndarray, unit: UnitSolution) -> SolveS
     """
     return SolveState(
         alive=alive,
+        tooth=None if problem.saw_g is None else np.zeros(problem.bonds.count, dtype=np.int16),
         unit=unit,
         initial_stiffness=unit.force / problem.final_displacement,
         work_u=np.zeros_like(unit.u),
@@ -224,7 +244,7 @@ def record_history(problem: Problem, state: SolveState) -> None:
     history["broken_grain_boundary"].append(state.broken_grain_boundary)
     history["broken_interior"].append(state.broken_interior)
     history["broken_in_step"].append(state.broken_in_step)
-    k_alive = np.where(state.alive, problem.bonds.stiffness, 0.0)
+    k_alive = bond_stiffness(problem.bonds.stiffness, stiffness_shares(problem, state))
     history["elastic_energy"].append(0.5 * lam * lam * float(k_alive @ (unit.elongation * unit.elongation)))
     history["dissipated_energy"].append(state.dissipated)
     history["external_work"].append(state.work)
@@ -335,7 +355,18 @@ def summary(problem: Problem, state: SolveState, history: dict[str, np.ndarray],
 
 #: the :class:`SolveState` fields that are not plain numbers (each saved in its own way); every other
 #: field is a scalar of the checkpoint, so a field added to the state is saved without more code
-_STRUCTURED = ("alive", "unit", "work_u", "work_r", "history", "path", "peak", "snapshots", "step_solver_start")
+_STRUCTURED = (
+    "alive",
+    "tooth",
+    "unit",
+    "work_u",
+    "work_r",
+    "history",
+    "path",
+    "peak",
+    "snapshots",
+    "step_solver_start",
+)
 #: the unit solution's arrays, saved as ``unit_<name>``
 _UNIT_ARRAYS = ("u", "u_free", "elongation", "reaction")
 
@@ -347,6 +378,8 @@ def checkpoint_contents(state: SolveState) -> dict:
     (``work_*``); the scalars every number field, the solver counters of the step's start and the peak;
     the history the per-step lists and the path's."""
     arrays = {"alive": state.alive, "work_u": state.work_u, "work_r": state.work_r}
+    if state.tooth is not None:
+        arrays["tooth"] = state.tooth
     arrays.update({f"unit_{name}": getattr(state.unit, name) for name in _UNIT_ARRAYS})
     scalars = {f.name: getattr(state, f.name) for f in fields(SolveState) if f.name not in _STRUCTURED}
     scalars["unit_force"] = state.unit.force
@@ -366,6 +399,8 @@ def state_arrays(problem: Problem) -> dict[str, np.ndarray]:
     n_dofs = problem.prescribed.shape[0]
     sizes = {"u": n_dofs, "u_free": problem.solver.n, "elongation": problem.bonds.count, "reaction": n_dofs}
     arrays = {"alive": np.zeros(problem.bonds.count, dtype=bool)}
+    if problem.saw_g is not None:
+        arrays["tooth"] = np.zeros(problem.bonds.count, dtype=np.int16)
     arrays.update({name: np.zeros(n_dofs) for name in ("work_u", "work_r")})
     arrays.update({f"unit_{name}": np.zeros(sizes[name]) for name in _UNIT_ARRAYS})
     return arrays
@@ -380,6 +415,7 @@ def restored_state(arrays: dict[str, np.ndarray], scalars: dict, history: dict, 
     start = tuple(int(n) for n in scalars.pop("step_solver_start"))
     return SolveState(
         alive=arrays["alive"],
+        tooth=arrays.get("tooth"),
         unit=unit,
         work_u=arrays["work_u"],
         work_r=arrays["work_r"],

@@ -193,12 +193,22 @@ def nested_dissection(iy: np.ndarray, ix: np.ndarray, width: int, leaf: int = ND
     return np.concatenate(order) if order else np.zeros(0, dtype=np.int64)
 
 
+def bond_stiffness(stiffness: np.ndarray, alive: np.ndarray) -> np.ndarray:
+    """(nb,) the bonds' present stiffness (N/m): ``alive`` (nb,) bool selects the intact bonds (brittle
+    bonds), or is (nb,) float64, each bond's share of its stiffness (softening bonds on their
+    saw-tooth, :func:`icepd.core.softening.saw_tooth`; 0 when broken)."""
+    if alive.dtype == bool:
+        return np.where(alive, stiffness, 0.0)
+    return stiffness * alive
+
+
 class StiffnessSolver:
     """Solve ``K_ff u_f = b`` for the current intact bonds (see the module docstring).
 
     ``bonds`` the :class:`BondList`; ``free`` (2 N,) bool, the unknown
     components; ``width`` the stencil reach in nodes.  ``alive`` (nb,) bool
-    passed to :meth:`solve` selects the intact bonds.  Counters:
+    passed to :meth:`solve` selects the intact bonds (or, float64, gives each
+    bond's share of its stiffness: :func:`bond_stiffness`).  Counters:
     ``factorisations``, ``cg_iterations``, ``solves``, ``factor_seconds``,
     ``solve_seconds``; the schedule: ``cg_work`` (entries read by CG since the
     last factorisation) against ``factor_work`` (that factorisation's cost in
@@ -252,7 +262,7 @@ class StiffnessSolver:
         """K_ff (CSC, solver order) for the intact bonds ``alive`` (N/m), with the regularisation."""
         import scipy.sparse as sp
 
-        d = np.where(alive, self.bonds.stiffness, 0.0)
+        d = bond_stiffness(self.bonds.stiffness, alive)
         K = self.Bf_t @ sp.diags(d) @ self.Bf
         return (K + sp.identity(self.n, format="csr") * self.eps).tocsc()
 
@@ -268,7 +278,7 @@ class StiffnessSolver:
             K = (K + sp.identity(self.n, format="csc") * shift).astype(FACTOR_DTYPE).tocsc()
         self._factor = splu(K, permc_spec="NATURAL", diag_pivot_thresh=0.0, options={"SymmetricMode": True})
         self._factor_alive = alive.copy()
-        if not self.factor_work:  # the first factor's count serves them all (bonds only ever break)
+        if not self.factor_work:  # the first factor's count serves them all (bonds only ever soften or break)
             self.factor_work = FACTOR_ENTRY_COST * elimination_work(self._factor)
         self._iteration_work = int(self._factor.nnz) + 2 * int(self.Bf.nnz)
 
@@ -295,7 +305,7 @@ class StiffnessSolver:
         if alive is None:
             self._factor = self._factor_alive = None
             return
-        if alive.shape != (self.bonds.count,) or alive.dtype != bool:
+        if alive.shape != (self.bonds.count,) or alive.dtype not in (bool, np.float64):
             raise ValueError(
                 f"checkpoint: the factor's bonds are {alive.dtype}{list(alive.shape)}, "
                 f"this run has {self.bonds.count} bonds"
@@ -304,7 +314,7 @@ class StiffnessSolver:
 
     def apply(self, alive: np.ndarray, x: np.ndarray) -> np.ndarray:
         """K_ff x without forming K: ``B_f^T (k B_f x)`` (plus the regularisation)."""
-        return self.Bf_t @ (np.where(alive, self.bonds.stiffness, 0.0) * (self.Bf @ x)) + self.eps * x
+        return self.Bf_t @ (bond_stiffness(self.bonds.stiffness, alive) * (self.Bf @ x)) + self.eps * x
 
     def solve(self, alive: np.ndarray, rhs: np.ndarray, x0: np.ndarray | None = None) -> np.ndarray:
         """u_f (free components, solver order) with ``K_ff u_f = rhs`` for the bonds ``alive``."""
@@ -409,7 +419,7 @@ class LocalRelaxation:
         dofs = dofs[self.free[dofs]]
         if len(dofs) == 0:
             return
-        k_alive = np.where(alive, self.bonds.stiffness, 0.0)
+        k_alive = bond_stiffness(self.bonds.stiffness, alive)
         residual = lam * self.f_ext[dofs] - (self.Bt[dofs] @ (k_alive * (self.bonds.B @ u)))
         rows = np.unique(self.Bt[dofs].indices)  # bonds touching the window's free components
         Bw = self.bonds.B[rows].tocsc()[:, dofs]
