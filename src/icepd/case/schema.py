@@ -156,6 +156,17 @@ class GrainsSpec:
     )
     file: str | None = _spec(None, kind=str, doc="CSV with columns x,y,theta (m, m, rad), relative to the case file")
     type2: str = _spec("snap", kind=str, allowed=("snap",), doc="how type-2 bonds are chosen")
+    flaw_fraction: float = _spec(
+        0.0,
+        kind=NUM,
+        check=lambda v: (0.0 <= v < 1.0, "must be in [0, 1)"),
+        doc="fraction of the grain-boundary facets (the boundaries between two neighbouring grains) "
+        "that are pre-cracked: their bonds are removed at t = 0, as pre-cracks are (flaws of one grain "
+        "facet, where cracks in ice nucleate; docs/strength.md)",
+    )
+    flaw_seed: int | None = _spec(
+        None, kind=int, doc="random seed of the choice of flawed facets (default: grains.seed)"
+    )
 
 
 @dataclass(frozen=True)

@@ -157,6 +157,12 @@ def dissipated_work(h, s0, shape: Shape) -> np.ndarray:
     return np.where(h > s0, work - 0.5 * phi * hc, 0.0)
 
 
+def characteristic_length(E: float, Gc: float, tensile_strength: float) -> float:
+    """Hillerborg's characteristic length ``l_ch = E Gc / f_t^2`` (m): the size of the fracture process
+    zone's scale; ``E``, ``f_t`` in Pa, ``Gc`` in J/m^2."""
+    return E * Gc / tensile_strength**2
+
+
 def horizon_limit(E: float, Gc: float, tensile_strength: float, cut_factor: float, law: str) -> float:
     """The largest horizon (m) for which ``law`` has a tail (``sf`` beyond the kink) at ``s0 = f_t / E``.
 

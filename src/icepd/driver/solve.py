@@ -75,6 +75,22 @@ FRACTURE_KEYS = (
 )
 
 
+def material_scales(case) -> dict:
+    """For a softening bond law: ``tensile_strength`` f_t (Pa), ``characteristic_length`` Hillerborg's
+    ``l_ch = E Gc / f_t^2`` (m) and ``specimen_depth`` D = ``plate.ly`` (m), the scales of a size-effect
+    series (:mod:`icepd.analysis.size_effect`); empty for brittle bonds."""
+    from icepd.core.softening import characteristic_length
+
+    m = case.material
+    if m.bond_law == "pmb":
+        return {}
+    return {
+        "tensile_strength": m.tensile_strength,
+        "characteristic_length": characteristic_length(m.E, m.Gc, m.tensile_strength),
+        "specimen_depth": case.plate.ly,
+    }
+
+
 def run_case(case, model: Model, quiet: bool = True, checkpoint=None) -> tuple[QuasiStaticResult, dict]:
     """Solve ``case`` (``solver.kind = 'quasistatic'``) on ``model``: the result and the summary entries
     (solver counters, peak force, fracture work, strength, fracture measures); ``checkpoint`` a
@@ -98,6 +114,7 @@ def run_case(case, model: Model, quiet: bool = True, checkpoint=None) -> tuple[Q
     )
     summary = dict(res.summary)
     summary.update(strength_of(case, summary["peak_force"], "xy".index(summary["control_component"])))
+    summary.update(material_scales(case))
     measures = fracture_measures(model, res.history)
     summary.update({k: measures[k] for k in FRACTURE_KEYS})
     return res, summary

@@ -398,9 +398,16 @@ def compress(c: np.ndarray, s0: np.ndarray, kind: np.ndarray, geometric: np.ndar
     )
 
 
-def build_bonds(lattice: Lattice, law: BondLaw, precracks=(), no_fail_nodes: np.ndarray | None = None) -> BondSet:
-    """Bonds of a lattice: constants from ``law``, pre-crack segments removed,
-    bonds touching ``no_fail_nodes`` (NY, NX) made unbreakable.
+def build_bonds(
+    lattice: Lattice,
+    law: BondLaw,
+    precracks=(),
+    no_fail_nodes: np.ndarray | None = None,
+    extra_cuts: np.ndarray | None = None,
+) -> BondSet:
+    """Bonds of a lattice: constants from ``law``, pre-crack segments removed (and the (K, NY, NX)
+    ``extra_cuts``, which count as pre-crack cuts), bonds touching ``no_fail_nodes`` (NY, NX) made
+    unbreakable.
 
     Built one offset at a time (the copies of :func:`primary_offsets`, then
     mirrored), so the per-bond arrays made are the final ones: the codes
@@ -413,6 +420,8 @@ def build_bonds(lattice: Lattice, law: BondLaw, precracks=(), no_fail_nodes: np.
     shape = (st.size,) + lattice.shape
     geometric = lattice.bond_exists
     cut = precrack_cuts(lattice, precracks) if precracks else np.zeros(shape, dtype=bool)
+    if extra_cuts is not None:  # more bonds removed at t = 0, e.g. flawed grain-boundary facets
+        cut |= extra_cuts
     primary = primary_offsets(st)
     classes = ClassTable()
     seen = np.empty(lattice.shape[0] * lattice.shape[1], dtype=np.int64)

@@ -300,7 +300,13 @@ def build_model(case: Case) -> Model:
             )
     loads = build_loads(case, lattice)
     segments = [(tuple(pc.start), tuple(pc.end)) for pc in case.precrack]
-    bonds = bondlib.build_bonds(lattice, law, segments, loads.no_fail)
+    flaws = None
+    if case.grains is not None and case.grains.flaw_fraction > 0.0:
+        from icepd.model.grains import flawed_facet_cuts
+
+        g = case.grains
+        flaws = flawed_facet_cuts(lattice, grain, g.flaw_fraction, g.seed if g.flaw_seed is None else g.flaw_seed)
+    bonds = bondlib.build_bonds(lattice, law, segments, loads.no_fail, extra_cuts=flaws)
     if soft is not None:
         bonds.soften(soft.shape)
     check_precracks_cut(case, lattice, bonds)

@@ -374,3 +374,33 @@ def _clip_segments(seg: np.ndarray, lx: float, ly: float) -> np.ndarray:
     a, d, t0, t1 = a[keep], d[keep], t0[keep], t1[keep]
     out = np.stack([a + t0[:, None] * d, a + t1[:, None] * d], axis=1)
     return np.clip(out, 0.0, [lx, ly])
+
+
+def flawed_facet_cuts(lattice, grain: np.ndarray, fraction: float, seed: int) -> np.ndarray | None:
+    """(K, NY, NX) bool: the bonds across a random ``fraction`` of the grain-boundary facets, or None.
+
+    A facet is the boundary between two neighbouring grains (a pair of grain
+    ids that some bond joins); ``round(fraction * facets)`` of them are chosen
+    with ``numpy.random.default_rng(seed)`` and every bond joining their two
+    grains is marked (both copies: the pair is unordered).  ``grain`` (NY, NX)
+    grain id per node.
+    """
+    if fraction <= 0.0:
+        return None
+    from icepd.model.bonds import neighbour_value
+
+    n_grains = int(grain.max()) + 1
+    keys = []
+    for k in range(lattice.stencil.size):
+        far = neighbour_value(lattice, grain, k, fill=-1)
+        across = (far >= 0) & (far != grain)
+        a, b = np.minimum(grain, far)[across], np.maximum(grain, far)[across]
+        keys.append(np.unique(a.astype(np.int64) * n_grains + b))
+    facets = np.unique(np.concatenate(keys)) if keys else np.zeros(0, dtype=np.int64)
+    chosen = np.random.default_rng(seed).choice(facets, size=int(round(fraction * len(facets))), replace=False)
+    cuts = np.zeros((lattice.stencil.size,) + lattice.shape, dtype=bool)
+    for k in range(lattice.stencil.size):
+        far = neighbour_value(lattice, grain, k, fill=-1)
+        key = np.minimum(grain, far).astype(np.int64) * n_grains + np.maximum(grain, far)
+        cuts[k] = (far >= 0) & (far != grain) & np.isin(key, chosen)
+    return cuts

@@ -75,6 +75,10 @@ MEASURES = (
     "fracture_work",
     "grains",
     "solves",
+    # softening bonds: the scales of a size-effect series (docs/strength.md)
+    "tensile_strength",
+    "characteristic_length",
+    "specimen_depth",
 )
 SEED_KEY = "grains.seed"
 
@@ -298,6 +302,9 @@ def run_sweep(
         from icepd.figures.strength import sweep_strength_plot  # strength against d^-1/2
 
         report["strength_grain_size"] = str(sweep_strength_plot(rows, out / "strength_grain_size.png"))
+    sizes = {r["specimen_depth"] / r["characteristic_length"] for r in rows if r.get("characteristic_length")}
+    if len(sizes) >= 3 and any(r.get("strength") is not None for r in rows):
+        report.update(size_effect_outputs(rows, out))
     if spec.montage is not None:
         from icepd.figures.run import damage_montage
 
@@ -322,6 +329,26 @@ def run_sweep(
             )
         )
     return report
+
+
+def size_effect_outputs(rows: list[dict], out: Path) -> dict:
+    """Bazant's law fitted to the finished rows (:func:`icepd.analysis.size_effect.fit_size_effect`):
+    ``size_effect.json`` (the fit and the points) and ``size_effect.png``; their paths."""
+    import json
+
+    from icepd.analysis.size_effect import fit_size_effect
+    from icepd.figures.size_effect import size_effect_plot
+
+    done = [r for r in rows if r.get("strength") is not None and r.get("characteristic_length")]
+    size = [r["specimen_depth"] / r["characteristic_length"] for r in done]
+    strength = [r["strength"] / r["tensile_strength"] for r in done]
+    fit = fit_size_effect(size, strength)
+    points = [{"name": r["name"], "size_over_lch": d, "strength_over_ft": s} for r, d, s in zip(done, size, strength)]
+    text = json.dumps({"fit": fit.as_dict(), "points": points}, indent=2) + "\n"
+    return {
+        "size_effect": str(_write_atomic(out / "size_effect.json", text)),
+        "size_effect_figure": str(size_effect_plot(size, strength, fit, out / "size_effect.png")),
+    }
 
 
 def _row(summary: dict) -> dict:
