@@ -5,7 +5,9 @@ wrong types and impossible values raise :class:`~icepd.case.schema.CaseError`
 with a message that names the key (``grid.nx``) and says what is allowed.
 Single values are checked from the schema's field metadata (:func:`_build`);
 rules across keys are the ``_check_*`` functions, with the shape and
-indenter rules in :mod:`icepd.case.shapes`.
+indenter rules in :mod:`icepd.case.shapes` and the points and regions
+against the plate's nodes (pins, regions, no-fail boxes, pre-crack ends,
+grain seeds) in :mod:`icepd.case.geometry_checks`.
 """
 
 from __future__ import annotations
@@ -181,18 +183,10 @@ def _check_consistency(case: Case) -> None:
     for i, c in enumerate(case.cutout):
         check_cutout(c, f"cutout.{i}")
     check_node_sets(case)
-    for i, pc in enumerate(case.precrack):
-        if pc.start == pc.end:
-            raise CaseError(f"precrack.{i}.end: a pre-crack needs two distinct points")
-        if not _segment_meets_box(pc.start, pc.end, p.lx, p.ly):
-            raise CaseError(
-                f"precrack.{i}: the segment {pc.start} -> {pc.end} (m) lies entirely outside the "
-                f"plate [0, {p.lx:g}] x [0, {p.ly:g}] m; it would remove no bond"
-            )
-    for i, r in enumerate(case.no_fail):
-        if not (r.xmin < r.xmax and r.ymin < r.ymax):
-            raise CaseError(f"no_fail.{i}: need xmin < xmax and ymin < ymax")
     _check_indenters(case)
+    from icepd.case.geometry_checks import check_geometry
+
+    check_geometry(case)
 
 
 def _check_quasistatic(case: Case) -> None:
@@ -272,7 +266,7 @@ def _check_bc(bc: BCSpec, where: str, solver_kind: str) -> None:
     if bc.type == "pin":
         for key in ("edge", "region"):
             if getattr(bc, key) is not None:
-                raise CaseError(f"{where}.{key}: not for type = 'pin' (it pins the node nearest to 'at')")
+                raise CaseError(f"{where}.{key}: not for type = 'pin' (it pins the real node nearest to 'at')")
     elif bc.type == "traction":
         if bc.region is not None:
             raise CaseError(
@@ -323,21 +317,6 @@ def _check_bc_names(bcs) -> None:
             raise CaseError(
                 f"bc.{i}.name: {name!r} is already the name of bc.{names.index(name)}; names must be unique"
             )
-
-
-def _segment_meets_box(a, b, lx: float, ly: float) -> bool:
-    """Does the segment a-b meet the closed rectangle [0, lx] x [0, ly]?  (Liang-Barsky clip.)"""
-    t0, t1 = 0.0, 1.0
-    dx, dy = b[0] - a[0], b[1] - a[1]
-    for p, q in ((-dx, a[0]), (dx, lx - a[0]), (-dy, a[1]), (dy, ly - a[1])):
-        if p == 0:
-            if q < 0:
-                return False
-        elif p < 0:
-            t0 = max(t0, q / p)
-        else:
-            t1 = min(t1, q / p)
-    return t0 <= t1
 
 
 def _check_grains(g: GrainsSpec) -> None:

@@ -19,7 +19,9 @@ selects the existing real nodes inside (a closed set, :mod:`icepd.core.geometry`
 - ``force`` F (N) in total, spread equally over the condition's nodes as the
   body force density F / (n V) (N/m^3): the outermost real row of an edge (as
   traction) or a region's nodes.
-- ``pin`` holds components of the single existing node nearest to a point.
+- ``pin`` holds components of the single real node nearest to a point (never
+  a virtual-layer node; of nodes equally near, the one with the smallest y,
+  then the smallest x); the case checks refuse a point outside the plate.
 
 Bonds touching the nodes of a velocity or displacement condition never break
 unless it says ``no_fail = false`` (a loading nose or a driven layer would
@@ -33,12 +35,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from icepd.case import Case, CaseError
+from icepd.case.geometry_checks import KINEMATIC, edge_layers  # KINEMATIC: prescribe a component (one per node)
 from icepd.core import geometry
 from icepd.model.lattice import Lattice
 
 AXIS = {"x": 0, "y": 1}
-#: condition types that prescribe a displacement component (at most one per node and component)
-KINEMATIC = ("fixed", "velocity", "displacement")
 #: condition types whose bonds are no-fail unless ``no_fail = false``
 NO_FAIL_BY_DEFAULT = ("velocity", "displacement")
 
@@ -133,12 +134,9 @@ class Loads:
 
 def required_layers(case: Case) -> dict:
     """Virtual layers per edge: ``grid.virtual_layers`` outside every edge with a
-    fixed, velocity or displacement condition, none elsewhere."""
-    layers = {e: 0 for e in ("left", "right", "bottom", "top")}
-    for bc in case.bc:
-        if bc.type in KINEMATIC and bc.edge is not None:
-            layers[bc.edge] = case.grid.virtual_layers
-    return layers
+    fixed, velocity or displacement condition, none elsewhere (the rule the case
+    checks use too, :func:`icepd.case.geometry_checks.edge_layers`)."""
+    return edge_layers(case)
 
 
 def region_nodes(lattice: Lattice, region: dict) -> np.ndarray:
@@ -151,7 +149,7 @@ def condition_mask(lattice: Lattice, bc) -> np.ndarray:
     """(NY, NX) bool: the nodes a :class:`~icepd.case.schema.BCSpec` acts on (see :class:`ConditionNodes`)."""
     if bc.type == "pin":
         mask = np.zeros(lattice.shape, dtype=bool)
-        mask[lattice.nearest_node(bc.at)] = True
+        mask[lattice.nearest_node(bc.at, lattice.real)] = True
         return mask
     if bc.region is not None:
         return region_nodes(lattice, bc.region)
@@ -213,15 +211,8 @@ def build_loads(case: Case, lattice: Lattice) -> Loads:
             )
         )
     x, y = lattice.coordinates
-    for i, r in enumerate(case.no_fail):
-        zone = (x >= r.xmin) & (x <= r.xmax) & (y >= r.ymin) & (y <= r.ymax) & lattice.exists
-        if not zone.any():
-            raise CaseError(
-                f"no_fail.{i}: the box x in [{r.xmin:g}, {r.xmax:g}], y in [{r.ymin:g}, {r.ymax:g}] (m) "
-                f"holds no node (nodes at ((i + 1/2) dx, (j + 1/2) dx), dx = {lattice.dx:.6g} m, "
-                "virtual layers outside the plate included)"
-            )
-        no_fail |= zone
+    for r in case.no_fail:  # each holds real nodes and no virtual one (icepd.case.geometry_checks)
+        no_fail |= geometry.box_mask(x, y, (r.xmin, r.xmax, r.ymin, r.ymax)) & lattice.real
     held |= ~lattice.exists[None]
     displaced &= ~held
     prescribed = held | driven | displaced

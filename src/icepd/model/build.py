@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from icepd.case import Case, CaseError
+from icepd.case.geometry_checks import PlateNodes, check_seeds
 from icepd.core import material
 from icepd.core.geometry import cutout_shapes
 from icepd.model import bonds as bondlib
@@ -107,7 +108,8 @@ class Model:
 
 
 def polycrystal_for(case: Case) -> Polycrystal:
-    """The case's polycrystal: generated, given as seeds, or read from a CSV."""
+    """The case's polycrystal: generated, given as seeds, or read from a CSV (whose seeds
+    must lie in the plate, as ``grains.seeds`` must: :mod:`icepd.case.geometry_checks`)."""
     g, p = case.grains, case.plate
     theta = None
     if g.theta_deg is not None:
@@ -115,6 +117,7 @@ def polycrystal_for(case: Case) -> Polycrystal:
     try:
         if g.file is not None:
             poly = load_grains_csv(g.file)
+            check_seeds(PlateNodes(case), poly.seeds, lambda j: f"grains.file: data row {j + 1}")
             if theta is not None:
                 poly = polycrystal_from_arrays(poly.seeds, theta)
             return poly

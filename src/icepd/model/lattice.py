@@ -208,10 +208,12 @@ class Lattice:
         """(NY, NX) bool: the virtual layers outside ``edge``."""
         return self.region == REGION_VIRTUAL[edge]
 
-    def nearest_node(self, point) -> tuple[int, int]:
-        """(iy, ix) of the existing node nearest to ``point`` (m)."""
+    def nearest_node(self, point, among: np.ndarray | None = None) -> tuple[int, int]:
+        """(iy, ix) of the node nearest to ``point`` (m) among the nodes ``among``
+        ((NY, NX) bool, default the existing ones); of nodes equally near, the
+        first in row-major order (the smallest y, then the smallest x)."""
         x, y = self.coordinates
-        d = np.where(self.exists, (x - point[0]) ** 2 + (y - point[1]) ** 2, np.inf)
+        d = np.where(self.exists if among is None else among, (x - point[0]) ** 2 + (y - point[1]) ** 2, np.inf)
         iy, ix = np.unravel_index(np.argmin(d), d.shape)
         return int(iy), int(ix)
 
