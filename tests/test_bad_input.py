@@ -26,6 +26,10 @@ TINY = 'description = "12 x 12 isotropic plate pulled apart, one notch"\n' + TIN
 ICE = TINY.replace('model = "isotropic"', 'model = "ice"') + "[grains]\ncount = 3\nseed = 1\n"
 
 
+PIN = '[[bc]]\ntype = "pin"\nat = {at}\ncomponents = ["y"]\n'
+REGION = '[[bc]]\ntype = "fixed"\nregion = {{ box = {box} }}\ncomponents = ["y"]\n'
+
+
 def edit(old, new, base=TINY):
     assert old in base, old
     return base.replace(old, new, 1)
@@ -66,6 +70,7 @@ CASE_ERRORS = [
     ("ice-without-grains", edit('model = "isotropic"', 'model = "ice"'), [], "grains"),
     ("grains-two-sources", edit("count = 3", "count = 3\nmean_size = 1e-4", ICE), [], "grains"),
     ("theta-count", edit("count = 3", "count = 3\ntheta_deg = [0.0, 10.0]", ICE), [], "grains.theta_deg"),
+    ("theta-nan", edit("count = 3", "count = 2\ntheta_deg = [0.0, nan]", ICE), [], "grains.theta_deg"),  # found by hypothesis
     ("q11-below-q22", edit('model = "ice"', 'model = "ice"\nq11 = 1.0e9', ICE), [], "material.q11"),
     ("grains-file-missing", edit("count = 3", 'file = "nowhere.csv"', ICE), [], "grains.file"),
     ("precrack-point", edit("end = [0.5e-3, 0.8e-3]", "end = [0.5e-3, 0.8e-3, 1.0]"), [], "precrack.0.end"),
@@ -96,6 +101,15 @@ CASE_ERRORS = [
         [],
         "no_fail.0",
     ),
+    # points and regions against the plate (icepd.case.geometry_checks): a slip of units or a box into the layers
+    ("pin-outside", TINY + PIN.format(at="[0.5, 0.5]"), [], "bc.2.at"),  # m for mm
+    ("pin-in-layer", TINY + PIN.format(at="[-0.2e-3, 0.5e-3]"), [], "bc.2.at"),  # in the left virtual layers
+    ("region-in-layer", TINY + REGION.format(box="[-0.2e-3, 0.1e-3, 0.4e-3, 0.6e-3]"), [], "bc.2.region"),
+    ("region-outside", TINY + REGION.format(box="[0.4, 0.6, 0.4, 0.6]"), [], "bc.2.region"),
+    ("no-fail-in-layer", TINY + "[[no_fail]]\nxmin = -0.1e-3\nxmax = 0.1e-3\nymin = 0.0\nymax = 1e-3\n", [], "no_fail.0"),
+    ("precrack-end-far", edit("start = [0.5e-3, 1.0e-3]", "start = [0.5, 1.0]"), [], "precrack.0.start"),
+    ("seed-outside", edit("count = 3", "seeds = [[0.5e-3, 0.5e-3], [0.5, 0.5]]", ICE), [], "grains.seeds.1"),
+    ("indenter-far", TINY + '[[indenter]]\nshape = "circle"\ncenter = [0.5, 0.5e-3]\nradius = 1e-4\n', [], "indenter.0"),
     ("static-without-load", edit('kind = "dynamic"', 'kind = "static"'), [], "bc"),
     ("not-toml", "[plate\nlx = 1", [], "not valid TOML"),
     ("name-escapes-runs", edit('name = "tiny"', 'name = "../../escape"'), [], "name"),  # the default runs/NAME
@@ -190,6 +204,8 @@ def file_cases(tmp_path):
     (fake / "result.h5").write_text("not HDF5\n")
     (tmp_path / "grains.csv").write_bytes(b"x,y,theta\n\xff\xfe\n")
     grains_case = write(tmp_path, edit("count = 3", 'file = "grains.csv"', ICE), "grains_case.toml")
+    (tmp_path / "far.csv").write_text("x,y,theta\n0.5e-3,0.5e-3,0.0\n0.5,0.5,1.0\n")  # the second seed: m for mm
+    far_case = write(tmp_path, edit("count = 3", 'file = "far.csv"', ICE), "far_case.toml")
     sweep = tmp_path / "sweeps"
     sweep.mkdir()
     (sweep / "binary.toml").write_bytes(b"\xff\xfe\xfa")
@@ -227,6 +243,7 @@ def file_cases(tmp_path):
         ("info-plot-directory", ["info", str(good), "--plot", str(tmp_path / "adir.toml")], "adir.toml"),
         ("sweep-out-file", ["sweep", str(sweep / "ok.toml"), "--out", str(tmp_path / "afile")], "afile"),
         ("grains-file-not-utf8", ["run", str(grains_case), "--out", str(tmp_path / "g")], "grains.file"),
+        ("grains-file-seed-outside", ["run", str(far_case), "--out", str(tmp_path / "g")], "grains.file: data row 2"),
     ]
     rows += [
         (f"sweep-{stem}", ["sweep", str(sweep / f"{stem}.toml")], key)
@@ -272,6 +289,7 @@ FILE_IDS = [  # the ids of file_cases (checked there)
     "info-plot-directory",
     "sweep-out-file",
     "grains-file-not-utf8",
+    "grains-file-seed-outside",
 ]
 
 
@@ -325,8 +343,18 @@ def test_missing_optional_dependency_is_no_bug(tmp_path, capsys, monkeypatch):
     assert "internal error" not in err
 
 
-def test_at_least_40_distinct_bad_inputs():
-    assert len(CASE_ERRORS) + len(FILE_IDS) + 2 >= 40  # + unreadable file, missing optional dependency
+def test_each_bad_case_gets_its_own_message(tmp_path, capsys):
+    """The bad cases above are told apart: ``icepd info`` gives each its own message (no two
+    mistakes share a generic one), and the message names the key the case gets wrong."""
+    messages = {}
+    for name, text, extra, key in CASE_ERRORS:
+        if name in RUN_ONLY:
+            continue
+        case = write(tmp_path, text, f"{name}.toml")
+        messages[name] = check(capsys, main(["info", str(case), *extra]), key).replace(str(tmp_path), "DIR")
+    shared = {m: [n for n in messages if messages[n] == m] for m in messages.values()}
+    assert not {m: n for m, n in shared.items() if len(n) > 1}
+    assert len(messages) >= 40
 
 
 # ---------------------------------------------------------------- as a user sees it

@@ -271,7 +271,7 @@ def test_indenter_motion_ramp_integrates_velocity():
         {
             **copy.deepcopy(IMPACT),
             "indenter": [
-                {"shape": "circle", "center": [0.06, 0.01], "radius": 0.01, "velocity": [-2.0, 1.0], "ramp": 1e-5}
+                {"shape": "circle", "center": [0.051, 0.01], "radius": 0.01, "velocity": [-2.0, 1.0], "ramp": 1e-5}
             ],
         }
     )

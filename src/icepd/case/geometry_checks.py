@@ -27,9 +27,21 @@ plate is the union of the real nodes' cells.  What is checked, and why:
   edge or cross one without layers freely.  To make a layer's bonds
   unbreakable, set ``no_fail = true`` on the edge's condition.
 
+- ``[[indenter]]``: a body that starts overlapping the ice is refused when
+  the model is built (:func:`icepd.model.contact.build_contact`, it needs the
+  body's exact distance to the nodes); one that starts away from the ice is
+  allowed (a floe drifting onto a pier), unless it cannot reach the ice in
+  the run: the gap between its bounding box and the plate's (a lower bound
+  of the true gap) exceeds what body and ice can close, the approach speed
+  (:func:`approach_speed`) times steps x dt, plus the contact distance and
+  one horizon.  Not checked when a traction or force condition drives the
+  ice (its speed has no bound).  Positions must be finite (the schema).
+
+The seeds of ``grains.file`` are checked when the model is built
+(:func:`icepd.model.build.polycrystal_for`), as the file's other errors are.
+
 Messages name the key, the value, the distance in m and in cells, and what is
-allowed.  Indenters are checked against the nodes when the model is built
-(:func:`icepd.model.contact.build_contact`): they need the body's geometry.
+allowed.
 """
 
 from __future__ import annotations
@@ -57,6 +69,15 @@ def edge_layers(case: Case) -> dict:
         if bc.type in KINEMATIC and bc.edge is not None:
             layers[bc.edge] = case.grid.virtual_layers
     return layers
+
+
+def approach_speed(case: Case) -> float:
+    """v_a (m/s): largest indenter speed + the sheet's initial speed + the largest edge speed."""
+    v_ind = max((float(np.hypot(*s.velocity)) for s in case.indenter), default=0.0)
+    iv = case.solver.initial_velocity
+    v_ice = float(np.hypot(*iv)) if iv is not None else 0.0
+    v_edge = max((abs(bc.value) for bc in case.bc if bc.type == "velocity" and bc.value is not None), default=0.0)
+    return v_ind + v_ice + v_edge
 
 
 def _fmt(point) -> str:
@@ -197,6 +218,7 @@ class PlateNodes:
 
 def check_geometry(case: Case) -> None:
     """Pins, regions, no-fail boxes, pre-crack ends and grain seeds against the plate (module docstring)."""
+    _check_indenter_reach(case)
     if not (case.bc or case.no_fail or case.precrack or (case.grains is not None and case.grains.seeds)):
         return
     nodes = PlateNodes(case)
@@ -214,6 +236,40 @@ def check_geometry(case: Case) -> None:
     _check_precracks(case, nodes)
     if case.grains is not None and case.grains.seeds is not None:
         check_seeds(nodes, case.grains.seeds, lambda j: f"grains.seeds.{j}")
+
+
+def _body_box(spec) -> tuple[float, float, float, float]:
+    """(xmin, xmax, ymin, ymax) (m) holding an indenter at t = 0 (a flat one: its
+    circumscribed circle, whatever its direction)."""
+    if spec.shape == "polygon":
+        v = np.asarray(spec.vertices, dtype=float)
+        return float(v[:, 0].min()), float(v[:, 0].max()), float(v[:, 1].min()), float(v[:, 1].max())
+    (cx, cy), r = spec.center, spec.radius
+    if spec.shape == "flat":
+        r = float(np.hypot(0.5 * spec.width, spec.depth or spec.width))
+    return cx - r, cx + r, cy - r, cy + r
+
+
+def _check_indenter_reach(case: Case) -> None:
+    """An indenter that cannot reach the ice in the run (module docstring)."""
+    if not case.indenter or any(bc.type in ("traction", "force") for bc in case.bc):
+        return
+    p, s, dx = case.plate, case.solver, case.dx
+    duration = float(s.steps) * float(s.dt)
+    closing = approach_speed(case) * duration
+    contact = case.contact.distance if case.contact is not None and case.contact.distance is not None else 0.5 * dx
+    reach = closing + contact + case.horizon
+    for i, spec in enumerate(case.indenter):
+        xmin, xmax, ymin, ymax = _body_box(spec)
+        gap = float(np.hypot(max(xmin - p.lx, -xmax, 0.0), max(ymin - p.ly, -ymax, 0.0)))
+        if gap > reach:
+            raise CaseError(
+                f"indenter.{i}: never reaches the ice: at t = 0 it is at least {gap:.4g} m ({gap / dx:.4g} cells) "
+                f"from the plate [0, {p.lx:g}] x [0, {p.ly:g}] m, and body and ice close at most {closing:.3g} m "
+                f"in the run (approach speed {approach_speed(case):.3g} m/s, the indenters', the sheet's and the "
+                f"edges' speeds, for solver.steps x solver.dt = {duration:.3g} s); place it within {reach:.3g} m "
+                "of the plate (that, plus the contact distance and one horizon)"
+            )
 
 
 def check_seeds(nodes: PlateNodes, seeds, key_of) -> None:

@@ -38,6 +38,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from icepd.case import Case, CaseError
+from icepd.case.geometry_checks import approach_speed  # the case checks use it too (an indenter's reach)
 from icepd.model.rigid import Indenter, indenters_of
 
 #: default contact distance in grid spacings
@@ -120,38 +121,12 @@ class ContactSetup:
         return None
 
 
-def approach_speed(case: Case) -> float:
-    """v_a (m/s): largest indenter speed + the sheet's initial speed + the largest edge speed."""
-    v_ind = max((float(np.hypot(*s.velocity)) for s in case.indenter), default=0.0)
-    iv = case.solver.initial_velocity
-    v_ice = float(np.hypot(*iv)) if iv is not None else 0.0
-    v_edge = max((abs(bc.value) for bc in case.bc if bc.type == "velocity" and bc.value is not None), default=0.0)
-    return v_ind + v_ice + v_edge
-
-
-def _run_time(case: Case) -> tuple[bool, float]:
-    """(whether the ice can be pushed by a force, the run's duration steps x dt in s)."""
-    pushed = any(bc.type in ("traction", "force") for bc in case.bc)
-    return pushed, float(case.solver.steps or 0) * float(case.solver.dt or 0.0)
-
-
-def reach_in_run(case: Case) -> float | None:
-    """Most that an indenter and the ice can close in the run (m): the approach speed
-    (:func:`approach_speed`) times steps x dt; None when a traction or force
-    condition accelerates the ice without a bound on its speed."""
-    pushed, duration = _run_time(case)
-    return None if pushed else approach_speed(case) * duration
-
-
 def build_contact(case: Case, lattice, bond_time_step: float, density: float, bonds=None) -> ContactSetup | None:
     """The contact of ``case`` on ``lattice`` (None without indenters and ice-ice contact);
     ``bonds`` (the model's bond set) is needed for ice-ice contact.
 
     Raises :class:`CaseError` when a body lies within the contact distance of
-    a node at t = 0, when it lies so far away that it cannot reach the ice in
-    the run (:func:`reach_in_run`, plus the contact distance and one horizon
-    for the sheet's deformation), or when a given penalty is too soft for the
-    approach speed.
+    a node at t = 0, or when a given penalty is too soft for the approach speed.
     """
     spec = case.contact
     self_contact = spec is not None and spec.self_contact
@@ -177,7 +152,6 @@ def build_contact(case: Case, lattice, bond_time_step: float, density: float, bo
     indenters = indenters_of(case)
     x, y = lattice.coordinates
     real = lattice.real
-    reach = reach_in_run(case)
     for ind in indenters:
         d, _, _ = ind.signed_distance(x[real], y[real], 0.0)
         j = int(np.argmin(d))
@@ -187,15 +161,6 @@ def build_contact(case: Case, lattice, bond_time_step: float, density: float, bo
                 f"{d[j]:.3g} m from the body's surface (< 0: inside), closer than the contact distance "
                 f"{distance:.3g} m; place the body at least that far from every node (a face on the plate's edge "
                 "is dx/2 from the first nodes)"
-            )
-        if reach is not None and d[j] > reach + distance + case.horizon:
-            _, duration = _run_time(case)
-            raise CaseError(
-                f"{ind.label}: never reaches the ice: at t = 0 its surface is {d[j]:.4g} m ({d[j] / dx:.4g} cells) "
-                f"from the nearest node ({x[real][j]:.4g}, {y[real][j]:.4g}) m, and body and ice close at most "
-                f"{reach:.3g} m in the run (approach speed {v_a:.3g} m/s for solver.steps x solver.dt = "
-                f"{duration:.3g} s); place it within {reach + distance + case.horizon:.3g} m of the plate "
-                "(that, plus the contact distance and one horizon)"
             )
     p = case.plate
     return ContactSetup(
