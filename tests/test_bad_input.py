@@ -70,7 +70,12 @@ CASE_ERRORS = [
     ("ice-without-grains", edit('model = "isotropic"', 'model = "ice"'), [], "grains"),
     ("grains-two-sources", edit("count = 3", "count = 3\nmean_size = 1e-4", ICE), [], "grains"),
     ("theta-count", edit("count = 3", "count = 3\ntheta_deg = [0.0, 10.0]", ICE), [], "grains.theta_deg"),
-    ("theta-nan", edit("count = 3", "count = 2\ntheta_deg = [0.0, nan]", ICE), [], "grains.theta_deg"),  # found by hypothesis
+    (
+        "theta-nan",
+        edit("count = 3", "count = 2\ntheta_deg = [0.0, nan]", ICE),
+        [],
+        "grains.theta_deg",
+    ),  # found by hypothesis
     ("q11-below-q22", edit('model = "ice"', 'model = "ice"\nq11 = 1.0e9', ICE), [], "material.q11"),
     ("grains-file-missing", edit("count = 3", 'file = "nowhere.csv"', ICE), [], "grains.file"),
     ("precrack-point", edit("end = [0.5e-3, 0.8e-3]", "end = [0.5e-3, 0.8e-3, 1.0]"), [], "precrack.0.end"),
@@ -106,10 +111,20 @@ CASE_ERRORS = [
     ("pin-in-layer", TINY + PIN.format(at="[-0.2e-3, 0.5e-3]"), [], "bc.2.at"),  # in the left virtual layers
     ("region-in-layer", TINY + REGION.format(box="[-0.2e-3, 0.1e-3, 0.4e-3, 0.6e-3]"), [], "bc.2.region"),
     ("region-outside", TINY + REGION.format(box="[0.4, 0.6, 0.4, 0.6]"), [], "bc.2.region"),
-    ("no-fail-in-layer", TINY + "[[no_fail]]\nxmin = -0.1e-3\nxmax = 0.1e-3\nymin = 0.0\nymax = 1e-3\n", [], "no_fail.0"),
+    (
+        "no-fail-in-layer",
+        TINY + "[[no_fail]]\nxmin = -0.1e-3\nxmax = 0.1e-3\nymin = 0.0\nymax = 1e-3\n",
+        [],
+        "no_fail.0",
+    ),
     ("precrack-end-far", edit("start = [0.5e-3, 1.0e-3]", "start = [0.5, 1.0]"), [], "precrack.0.start"),
     ("seed-outside", edit("count = 3", "seeds = [[0.5e-3, 0.5e-3], [0.5, 0.5]]", ICE), [], "grains.seeds.1"),
-    ("indenter-far", TINY + '[[indenter]]\nshape = "circle"\ncenter = [0.5, 0.5e-3]\nradius = 1e-4\n', [], "indenter.0"),
+    (
+        "indenter-far",
+        TINY + '[[indenter]]\nshape = "circle"\ncenter = [0.5, 0.5e-3]\nradius = 1e-4\n',
+        [],
+        "indenter.0",
+    ),
     ("static-without-load", edit('kind = "dynamic"', 'kind = "static"'), [], "bc"),
     ("not-toml", "[plate\nlx = 1", [], "not valid TOML"),
     ("name-escapes-runs", edit('name = "tiny"', 'name = "../../escape"'), [], "name"),  # the default runs/NAME

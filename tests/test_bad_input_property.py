@@ -150,7 +150,7 @@ def mutations(name: str) -> list[tuple]:
         for key in NEEDED_BY_SHAPE[ind["shape"]]:
             out.append(("delete", f"indenter.{i}.{key}", f"indenter.{i}.{key}"))
     if "seeds" in data.get("grains", {}):
-        for j, s in enumerate(data["grains"]["seeds"]):
+        for j in range(len(data["grains"]["seeds"])):
             moved = [[a + 10 * size for a in p] if k == j else p for k, p in enumerate(data["grains"]["seeds"])]
             out.append(("move", f"grains.seeds.{j}", [("grains.seeds", moved)]))
     return out
@@ -158,7 +158,9 @@ def mutations(name: str) -> list[tuple]:
 
 ALL = [(name, m) for name in SHIPPED for m in mutations(name)]
 #: shipped cases without a point or region to move
-NO_POINTS = {"double_grain", "polycrystal", "single_grain"} - {n for n, d in SHIPPED.items() if "seeds" in d.get("grains", {})}
+NO_POINTS = {"double_grain", "polycrystal", "single_grain"} - {
+    n for n, d in SHIPPED.items() if "seeds" in d.get("grains", {})
+}
 
 
 def delete(data: dict, path: str) -> dict:
@@ -185,7 +187,9 @@ def run_mutation(name: str, mutation: tuple) -> None:
         data = delete(SHIPPED[name], what) if kind == "delete" else SHIPPED[name]
         case = tmp / f"{name}.toml"
         case.write_text(tomli_w.dumps(data))
-        sets = [a for path, value in (what if kind != "delete" else []) for a in ("--set", f"{path}={toml_value(value)}")]
+        sets = [
+            a for path, value in (what if kind != "delete" else []) for a in ("--set", f"{path}={toml_value(value)}")
+        ]
         err, out = io.StringIO(), io.StringIO()
         with contextlib.redirect_stderr(err), contextlib.redirect_stdout(out):
             code = main(["run", str(case), *sets, "--quiet", "--no-figures", "--out", str(tmp / "run")])
@@ -308,7 +312,6 @@ def test_pin_holds_the_nearest_real_node():
     a real node: the nearest, of the equally near ones the smallest x.  Before, the nearest
     existing node was taken, and the first of the equally near ones was in the virtual layer."""
     from conftest import UNIAXIAL
-
     from icepd.model.bc import condition_mask, required_layers
     from icepd.model.lattice import REGION_REAL, make_lattice
 

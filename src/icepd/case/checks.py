@@ -332,7 +332,9 @@ def _check_grains(g: GrainsSpec) -> None:
                 raise CaseError(f"grains.seeds.{i}: must be a pair of finite numbers [x, y] (m)")
     if isinstance(g.theta_deg, list):
         if not all(isinstance(t, NUM) and not isinstance(t, bool) and math.isfinite(t) for t in g.theta_deg):
-            raise CaseError(f"grains.theta_deg: must be a number or a list of finite numbers (degrees), got {g.theta_deg}")
+            raise CaseError(
+                f"grains.theta_deg: must be a number or a list of finite numbers (degrees), got {g.theta_deg}"
+            )
         n = len(g.seeds) if g.seeds is not None else g.count
         if n is not None and len(g.theta_deg) != n:
             raise CaseError(f"grains.theta_deg: {len(g.theta_deg)} angles given for {n} grains")
