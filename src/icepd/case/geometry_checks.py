@@ -26,7 +26,6 @@ plate is the union of the real nodes' cells.  What is checked, and why:
   first layer's nodes lie) catches them by accident.  A region may touch an
   edge or cross one without layers freely.  To make a layer's bonds
   unbreakable, set ``no_fail = true`` on the edge's condition.
-
 - ``[[indenter]]``: a body that starts overlapping the ice is refused when
   the model is built (:func:`icepd.model.contact.build_contact`, it needs the
   body's exact distance to the nodes); one that starts away from the ice is
