@@ -128,6 +128,8 @@ def polycrystal_for(case: Case) -> Polycrystal:
         return make_polycrystal(
             p.lx, p.ly, count=g.count, mean_size=g.mean_size, seed=g.seed, theta=theta, relax=g.relax
         )
+    except CaseError:  # a seed outside the plate: the message names grains.file already
+        raise
     except ValueError as exc:
         raise CaseError(f"grains: {exc}") from None
 
