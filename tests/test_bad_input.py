@@ -258,7 +258,11 @@ def file_cases(tmp_path):
         ("info-plot-directory", ["info", str(good), "--plot", str(tmp_path / "adir.toml")], "adir.toml"),
         ("sweep-out-file", ["sweep", str(sweep / "ok.toml"), "--out", str(tmp_path / "afile")], "afile"),
         ("grains-file-not-utf8", ["run", str(grains_case), "--out", str(tmp_path / "g")], "grains.file"),
-        ("grains-file-seed-outside", ["run", str(far_case), "--out", str(tmp_path / "g")], "error: grains.file: data row 2"),
+        (
+            "grains-file-seed-outside",
+            ["run", str(far_case), "--out", str(tmp_path / "g")],
+            "error: grains.file: data row 2",
+        ),
     ]
     rows += [
         (f"sweep-{stem}", ["sweep", str(sweep / f"{stem}.toml")], key)
