@@ -38,6 +38,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from icepd.case import Case, CaseError
+from icepd.case.geometry_checks import approach_speed  # the case checks use it too (an indenter's reach)
 from icepd.model.rigid import Indenter, indenters_of
 
 #: default contact distance in grid spacings
@@ -118,15 +119,6 @@ class ContactSetup:
                     f"({0.5 * self.distance:.3g} m); choose solver.dt <= {0.5 * self.distance / (step / dt):.3g}"
                 )
         return None
-
-
-def approach_speed(case: Case) -> float:
-    """v_a (m/s): largest indenter speed + the sheet's initial speed + the largest edge speed."""
-    v_ind = max((float(np.hypot(*s.velocity)) for s in case.indenter), default=0.0)
-    iv = case.solver.initial_velocity
-    v_ice = float(np.hypot(*iv)) if iv is not None else 0.0
-    v_edge = max((abs(bc.value) for bc in case.bc if bc.type == "velocity" and bc.value is not None), default=0.0)
-    return v_ind + v_ice + v_edge
 
 
 def build_contact(case: Case, lattice, bond_time_step: float, density: float, bonds=None) -> ContactSetup | None:
