@@ -98,6 +98,9 @@ def case_from_dict(data: dict, source: str | None = None) -> Case:
         if name in data:
             parts[name] = _build(cls, data[name], name)
     parts.setdefault("material", MaterialSpec())
+    from icepd.case.shapes import resolve_plate
+
+    parts["plate"] = resolve_plate(parts["plate"])
     for name, cls in ARRAYS.items():
         items = data.get(name, [])
         if not isinstance(items, list):
@@ -232,6 +235,10 @@ def _check_quasistatic(case: Case) -> None:
     if st is not None and st.measure != "three_point_bending" and (st.span is not None or st.depth is not None):
         key = "span" if st.span is not None else "depth"
         raise CaseError(f"strength.{key}: only for measure = 'three_point_bending' (got measure = '{st.measure}')")
+    if st is not None:
+        from icepd.case.shapes import check_brazilian
+
+        check_brazilian(case)
 
 
 def _check_indenters(case: Case) -> None:

@@ -57,11 +57,55 @@ def _point(v):
 NUM = (int, float)
 
 
+#: the keys of each ``plate.shape`` besides lx, ly and thickness (checked in :mod:`icepd.case.shapes`)
+PLATE_SHAPE_KEYS = {
+    "rectangle": (),
+    "disc": ("diameter",),
+    "ring": ("diameter", "inner_diameter"),
+    "polygon": ("outline",),
+}
+PLATE_OPTIONAL_KEYS = {"disc": ("center",), "ring": ("center",)}
+
+
 @dataclass(frozen=True)
 class PlateSpec:
-    lx: float = _spec(kind=NUM, check=_positive, doc="plate length along x (m)")
-    ly: float = _spec(kind=NUM, check=_positive, doc="plate length along y (m)")
+    """The specimen: the grid's rectangle ``[0, lx] x [0, ly]`` and the outline cut from it.
+
+    For a shape other than the rectangle, lx and ly default to the outline's
+    extent (the disc's diameter; the polygon's largest x and y); given, they
+    must hold the outline.  Nodes outside the outline do not exist and bonds
+    crossing it are cut, as for a ``[[cutout]]`` (docs/strength.md, "Specimen shapes").
+    """
+
+    lx: float | None = _spec(
+        None, kind=NUM, check=_positive, doc="plate length along x (m); required for shape = 'rectangle'"
+    )
+    ly: float | None = _spec(
+        None, kind=NUM, check=_positive, doc="plate length along y (m); required for shape = 'rectangle'"
+    )
     thickness: float = _spec(1.0, kind=NUM, check=_positive, doc="thickness b (m); cancels out")
+    shape: str = _spec(
+        "rectangle",
+        kind=str,
+        allowed=tuple(PLATE_SHAPE_KEYS),
+        doc="the specimen's outline in the grid rectangle: 'rectangle' (all of it); 'disc' (diameter, center); "
+        "'ring' (diameter, inner_diameter, center); 'polygon' (outline: any simple polygon, e.g. a dog-bone)",
+    )
+    diameter: float | None = _spec(
+        None, kind=NUM, check=_positive, doc="disc, ring: outer diameter D (m); lx and ly default to D"
+    )
+    inner_diameter: float | None = _spec(
+        None, kind=NUM, check=_positive, doc="ring: diameter of the central hole (m), < diameter"
+    )
+    center: list | None = _spec(
+        None, kind=list, check=_point, doc="disc, ring: centre [x, y] (m); default the grid's centre [lx/2, ly/2]"
+    )
+    outline: list | None = _spec(
+        None,
+        kind=list,
+        doc="polygon: corners [[x, y], ...] (m), at least 3, not self-intersecting, in [0, lx] x [0, ly]; "
+        "lx and ly default to the largest x and y",
+    )
 
 
 @dataclass(frozen=True)
@@ -214,8 +258,10 @@ class BCSpec:
     region: dict | None = _spec(
         None,
         kind=dict,
-        doc="instead of edge: {box = [xmin, xmax, ymin, ymax]} or "
-        "{disc = [x, y, r]} (m), the real nodes inside (closed set)",
+        doc="instead of edge: {box = [xmin, xmax, ymin, ymax]}, {disc = [x, y, r]} (m) or "
+        "{arc = {center = [x, y], radius = R, depth = d, angle = deg, half_angle = deg}} (an annular "
+        "sector: within d inside the circle R, within half_angle of the direction angle, e.g. a platen "
+        "on a disc), the real nodes inside (closed set)",
     )
     components: list = _spec(["x", "y"], kind=list, doc="fixed/pin: components held")
     component: str | None = _spec(
@@ -339,9 +385,10 @@ class StrengthSpec:
     measure: str = _spec(
         "none",
         kind=str,
-        allowed=("none", "tension", "three_point_bending"),
+        allowed=("none", "tension", "three_point_bending", "brazilian"),
         doc="the strength reported from the peak force F: 'tension': F / (ligament x thickness) (Pa); "
-        "'three_point_bending': sigma_f = 3 F L / (2 b h^2) with L = span, b = plate.thickness, h = depth (Pa)",
+        "'three_point_bending': sigma_f = 3 F L / (2 b h^2) with L = span, b = plate.thickness, h = depth (Pa); "
+        "'brazilian': the splitting strength 2 F / (pi D t) with D = diameter, t = plate.thickness (Pa)",
     )
     ligament: float | None = _spec(
         None,
@@ -352,6 +399,16 @@ class StrengthSpec:
     span: float | None = _spec(None, kind=NUM, check=_positive, doc="three_point_bending: support span L (m)")
     depth: float | None = _spec(
         None, kind=NUM, check=_positive, doc="three_point_bending: beam depth h (m); default plate.ly"
+    )
+    diameter: float | None = _spec(
+        None, kind=NUM, check=_positive, doc="brazilian: disc diameter D (m); default plate.diameter"
+    )
+    half_angle: float | None = _spec(
+        None,
+        kind=NUM,
+        check=lambda v: (0 < v < 90, "must be in (0, 90) degrees"),
+        doc="brazilian: half-angle alpha (degrees) of the platen arcs; adds Hondros' centre stress "
+        "2 F / (pi D t) (sin 2 alpha - alpha) / sin alpha (Pa) to the summary",
     )
 
 

@@ -1,4 +1,4 @@
-"""Checks of the case keys that describe shapes: ``[[cutout]]``, ``bc.I.region`` and ``[[indenter]]``.
+"""Checks of the case keys that describe shapes: ``[plate] shape``, ``[[cutout]]``, ``bc.I.region`` and ``[[indenter]]``.
 
 Called by :func:`icepd.case.case_from_dict` (they raise :class:`~icepd.case.CaseError`
 naming the key); kept apart from the schema so :mod:`icepd.case.schema` stays short.
@@ -6,11 +6,22 @@ naming the key); kept apart from the schema so :mod:`icepd.case.schema` stays sh
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
 
-from icepd.case.schema import CUTOUT_KEYS, NUM, Case, CaseError, CutoutSpec, IndenterSpec
+from icepd.case.schema import (
+    CUTOUT_KEYS,
+    NUM,
+    PLATE_OPTIONAL_KEYS,
+    PLATE_SHAPE_KEYS,
+    Case,
+    CaseError,
+    CutoutSpec,
+    IndenterSpec,
+    PlateSpec,
+)
 from icepd.core import geometry
 from icepd.core.geometry import polygon_area, polygon_self_intersection
 
@@ -23,14 +34,20 @@ def _finite_numbers(v, n: int) -> bool:
     )
 
 
+ARC_KEYS = ("center", "radius", "depth", "angle", "half_angle")
+
+
 def check_region(region: dict, where: str) -> None:
-    """``{box = [xmin, xmax, ymin, ymax]}`` or ``{disc = [x, y, r]}`` (m)."""
-    if len(region) != 1 or next(iter(region)) not in ("box", "disc"):
+    """``{box = [xmin, xmax, ymin, ymax]}``, ``{disc = [x, y, r]}`` (m) or ``{arc = {...}}`` (:func:`check_arc`)."""
+    if len(region) != 1 or next(iter(region)) not in ("box", "disc", "arc"):
         raise CaseError(
-            f"{where}: expected one key, box = [xmin, xmax, ymin, ymax] or disc = [x, y, r] (m), got {sorted(region)}"
+            f"{where}: expected one key, box = [xmin, xmax, ymin, ymax], disc = [x, y, r] (m) or "
+            f"arc = {{{', '.join(ARC_KEYS)}}}, got {sorted(region)}"
         )
     ((kind, v),) = region.items()
-    if kind == "box":
+    if kind == "arc":
+        check_arc(v, f"{where}.arc")
+    elif kind == "box":
         if not _finite_numbers(v, 4):
             raise CaseError(f"{where}.box: must be four finite numbers [xmin, xmax, ymin, ymax] (m), got {v!r}")
         if not (v[0] < v[1] and v[2] < v[3]):
@@ -40,6 +57,128 @@ def check_region(region: dict, where: str) -> None:
             raise CaseError(f"{where}.disc: must be three finite numbers [x, y, r] (m), got {v!r}")
         if not v[2] > 0:
             raise CaseError(f"{where}.disc: the radius r must be > 0, got {v[2]!r}")
+
+
+def _finite(v) -> bool:
+    return isinstance(v, NUM) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def check_arc(arc, where: str) -> None:
+    """An annular sector: ``center`` [x, y] (m), ``radius`` > 0 (m), ``0 < depth <= radius`` (m),
+    ``angle`` (degrees) and ``0 < half_angle <= 180`` (degrees)."""
+    if not isinstance(arc, dict):
+        raise CaseError(f"{where}: expected a table {{{', '.join(ARC_KEYS)}}}, got {arc!r}")
+    unknown = sorted(set(arc) - set(ARC_KEYS))
+    if unknown:
+        raise CaseError(f"{where}.{unknown[0]}: unknown key; an arc takes {', '.join(ARC_KEYS)}")
+    for key in ARC_KEYS:
+        if key not in arc:
+            raise CaseError(f"{where}.{key}: required (an arc takes {', '.join(ARC_KEYS)})")
+    if not _finite_numbers(arc["center"], 2):
+        raise CaseError(f"{where}.center: must be a pair of finite numbers [x, y] (m), got {arc['center']!r}")
+    for key in ARC_KEYS[1:]:
+        if not _finite(arc[key]):
+            raise CaseError(f"{where}.{key}: must be a finite number, got {arc[key]!r}")
+    if not arc["radius"] > 0:
+        raise CaseError(f"{where}.radius: must be > 0 (m), got {arc['radius']!r}")
+    if not 0 < arc["depth"] <= arc["radius"]:
+        raise CaseError(f"{where}.depth: must be in (0, radius] (m), got {arc['depth']!r}")
+    if not 0 < arc["half_angle"] <= 180:
+        raise CaseError(f"{where}.half_angle: must be in (0, 180] degrees, got {arc['half_angle']!r}")
+
+
+# --------------------------------------------------------------------------- the plate's shape
+
+
+def resolve_plate(plate: PlateSpec) -> PlateSpec:
+    """Check ``[plate]``'s shape keys and fill lx, ly from the outline where not given.
+
+    Raises :class:`CaseError` naming the key: a key the shape does not take or
+    lacks, an inner diameter not below the diameter, a disc or polygon that
+    does not fit in ``[0, lx] x [0, ly]``, a self-intersecting or degenerate
+    polygon.  Returns the plate with lx, ly (and a disc's centre) set.
+    """
+    kind = plate.shape
+    needed = PLATE_SHAPE_KEYS[kind]
+    takes = needed + PLATE_OPTIONAL_KEYS.get(kind, ())
+    for key in needed:
+        if getattr(plate, key) is None:
+            raise CaseError(f"plate.{key}: required for plate.shape = '{kind}'")
+    for key in sorted({k for ks in PLATE_SHAPE_KEYS.values() for k in ks} | {"center"}):
+        if key not in takes and getattr(plate, key) is not None:
+            raise CaseError(
+                f"plate.{key}: not a key of plate.shape = '{kind}' (it takes lx, ly, thickness"
+                + "".join(f", {k}" for k in takes)
+                + ")"
+            )
+    if kind == "rectangle":
+        for key in ("lx", "ly"):
+            if getattr(plate, key) is None:
+                raise CaseError(f"plate.{key}: missing required key (plate length along {key[1]} (m))")
+        return plate
+    if kind == "polygon":
+        return _resolve_polygon(plate)
+    return _resolve_disc(plate)
+
+
+def _resolve_disc(plate: PlateSpec) -> PlateSpec:
+    d = plate.diameter
+    if plate.shape == "ring" and not plate.inner_diameter < d:
+        raise CaseError(
+            f"plate.inner_diameter: must be smaller than plate.diameter = {d:g} m, got {plate.inner_diameter:g}"
+        )
+    lx = plate.lx if plate.lx is not None else d
+    ly = plate.ly if plate.ly is not None else d
+    cx, cy = plate.center if plate.center is not None else (0.5 * lx, 0.5 * ly)
+    r = 0.5 * d
+    slack = geometry.TOLERANCE * min(lx, ly)
+    if cx - r < -slack or cx + r > lx + slack or cy - r < -slack or cy + r > ly + slack:
+        raise CaseError(
+            f"plate.diameter: the disc of diameter {d:g} m around [{cx:g}, {cy:g}] m does not fit in the "
+            f"plate [0, {lx:g}] x [0, {ly:g}] m; make plate.lx, plate.ly larger or the diameter smaller"
+        )
+    return dataclasses.replace(plate, lx=float(lx), ly=float(ly), center=[float(cx), float(cy)])
+
+
+def _resolve_polygon(plate: PlateSpec) -> PlateSpec:
+    v = plate.outline
+    if len(v) < 3:
+        raise CaseError(f"plate.outline: a polygon needs at least 3 corners [[x, y], ...], got {len(v)}")
+    for i, p in enumerate(v):
+        if not _finite_numbers(p, 2):
+            raise CaseError(f"plate.outline.{i}: must be a pair of finite numbers [x, y] (m), got {p!r}")
+    crossing = polygon_self_intersection(v)
+    if crossing is not None:
+        raise CaseError(
+            f"plate.outline: the polygon intersects itself (edges {crossing[0]} and {crossing[1]}, "
+            "edge i runs from corner i to corner i + 1); give a simple polygon"
+        )
+    if polygon_area(v) == 0.0:
+        raise CaseError("plate.outline: the polygon has zero area")
+    xs, ys = [float(p[0]) for p in v], [float(p[1]) for p in v]
+    lx = plate.lx if plate.lx is not None else max(xs)
+    ly = plate.ly if plate.ly is not None else max(ys)
+    if min(xs) < 0 or min(ys) < 0 or max(xs) > lx or max(ys) > ly:
+        raise CaseError(
+            f"plate.outline: corners must lie in the plate [0, {lx:g}] x [0, {ly:g}] m "
+            f"(x in [{min(xs):g}, {max(xs):g}], y in [{min(ys):g}, {max(ys):g}])"
+        )
+    return dataclasses.replace(plate, lx=float(lx), ly=float(ly))
+
+
+def check_brazilian(case: Case) -> None:
+    """``[strength] measure = 'brazilian'`` needs a diameter (a disc plate or ``strength.diameter``);
+    ``strength.diameter`` and ``half_angle`` belong to that measure only."""
+    st = case.strength
+    if st.measure != "brazilian":
+        for key in ("diameter", "half_angle"):
+            if getattr(st, key) is not None:
+                raise CaseError(f"strength.{key}: only for measure = 'brazilian' (got measure = '{st.measure}')")
+    elif st.diameter is None and case.plate.shape != "disc":
+        raise CaseError(
+            "strength.diameter: required for measure = 'brazilian' unless plate.shape = 'disc' "
+            f"(got plate.shape = '{case.plate.shape}')"
+        )
 
 
 def check_cutout(c: CutoutSpec, where: str) -> None:
@@ -75,12 +214,17 @@ def check_node_sets(case: Case) -> None:
     Uses the same node positions ``((i + 1/2) dx, (j + 1/2) dx)`` and the same
     geometry as the lattice (:mod:`icepd.core.geometry`).
     """
-    if not case.cutout and not any(bc.region is not None for bc in case.bc):
+    if not case.cutout and case.plate.shape == "rectangle" and not any(bc.region is not None for bc in case.bc):
         return
     dx, g = case.dx, case.grid
     x, y = np.meshgrid((np.arange(g.nx) + 0.5) * dx, (np.arange(g.ny) + 0.5) * dx)
     tol = geometry.TOLERANCE * dx
-    removed = np.zeros(x.shape, dtype=bool)
+    removed = geometry.inside_any(geometry.plate_shapes(case.plate), x, y, tol)
+    if removed.all():
+        raise CaseError(
+            f"plate.shape: the '{case.plate.shape}' outline holds no node (node centres at "
+            f"((i + 1/2) dx, (j + 1/2) dx), dx = {dx:.6g} m); make grid.nx larger"
+        )
     for i, c in enumerate(case.cutout):
         inside = geometry.shape_of(c).contains(x, y, tol)
         if not inside.any():

@@ -11,8 +11,11 @@ Two kinds of sets, on purpose:
   its boundary does.  A bond is cut when its segment meets the open interior,
   so two nodes on a straight boundary stay bonded along it, and a bond that
   only touches the boundary (a vertex, a tangent point) is kept.
-- **Regions** of conditions (:func:`box_mask`, :func:`disc_mask`) are *closed*
-  sets: a node on the box edge or the circle is selected.
+- **Regions** of conditions (:func:`box_mask`, :func:`disc_mask`,
+  :func:`arc_mask`) are *closed* sets: a node on the box edge or the circle is
+  selected.
+- A shaped plate's **outline** removes its :class:`Exterior` (the points
+  outside it) as one more cut-out (:func:`plate_shapes`).
 
 "On the boundary" means within ``tol`` (m) of it; callers pass
 ``tol = TOLERANCE * dx`` so that boundaries placed exactly on node rows or
@@ -237,7 +240,116 @@ def rectangle(xmin: float, xmax: float, ymin: float, ymax: float) -> Polygon:
     return Polygon(((xmin, ymin), (xmax, ymin), (xmax, ymax), (xmin, ymax)))
 
 
-Shape = Circle | Polygon
+@dataclass(frozen=True)
+class Exterior:
+    """What a plate ``outline`` leaves out of the grid: the points outside its closed interior.
+
+    The set removed from a shaped plate (``[plate] shape``), used by the lattice
+    exactly as a cut-out is: a node in it does not exist, a bond whose segment
+    meets it is cut.  A point is in it when its *clamp* into the grid's
+    rectangle ``[0, lx] x [0, ly]`` (m) lies farther than ``tol`` outside
+    ``inner`` (a :class:`Circle` or :class:`Polygon`); so the virtual layers
+    outside an edge continue the plate's outline straight out (a dog-bone
+    whose grip ends lie on the edges keeps its layers there; a disc has none).
+    The part of a bond outside the rectangle is not tested.
+    """
+
+    inner: Circle | Polygon
+    lx: float
+    ly: float
+
+    @property
+    def bounds(self) -> tuple[float, float, float, float]:
+        """The grid's rectangle (xmin, xmax, ymin, ymax) (m)."""
+        return (0.0, self.lx, 0.0, self.ly)
+
+    def _clamp(self, x, y):
+        return np.clip(np.asarray(x, dtype=float), 0.0, self.lx), np.clip(np.asarray(y, dtype=float), 0.0, self.ly)
+
+    def _closed_inner(self, x, y, tol: float) -> np.ndarray:
+        return self.inner.contains(x, y) | (self.inner.distance_to_boundary(x, y) <= tol)
+
+    def contains(self, x, y, tol: float = 0.0) -> np.ndarray:
+        """Points whose clamp into the rectangle lies farther than ``tol`` outside ``inner``."""
+        return ~self._closed_inner(*self._clamp(x, y), tol)
+
+    def distance_to_boundary(self, x, y) -> np.ndarray:
+        """Distance (m) of the clamped points to ``inner``'s boundary.
+
+        A bound the lattice relies on: a bond from an existing node to a
+        removed point of the rectangle is at least this long (clamping onto a
+        convex set shortens distances).
+        """
+        return self.inner.distance_to_boundary(*self._clamp(x, y))
+
+    def crosses(self, ax, ay, bx, by, tol: float = 0.0) -> np.ndarray:
+        """(M,) bool: the part of segment a-b inside the rectangle meets the removed set
+        (deeper than ``tol``): it is split where it meets ``inner``'s boundary and a
+        piece whose midpoint lies outside is cut."""
+        ax, ay, bx, by = (np.asarray(a, dtype=float).ravel() for a in (ax, ay, bx, by))
+        t0, t1 = _clip_to_box(ax, ay, bx, by, (0.0, self.lx, 0.0, self.ly))
+        keep = t0 < t1
+        out = np.zeros(ax.shape, dtype=bool)
+        if not keep.any():
+            return out
+        dx, dy = bx - ax, by - ay
+        cx, cy = ax + t0 * dx, ay + t0 * dy
+        ex, ey = ax + t1 * dx, ay + t1 * dy
+        cx, cy, ex, ey = cx[keep], cy[keep], ex[keep], ey[keep]
+        lo, hi, piece = _pieces(self.inner, cx, cy, ex, ey, tol)
+        tm = np.where(piece, 0.5 * (lo + hi), 0.0)
+        mx, my = cx[:, None] + tm * (ex - cx)[:, None], cy[:, None] + tm * (ey - cy)[:, None]
+        out[keep] = np.any(piece & ~self._closed_inner(mx, my, tol), axis=1)
+        return out
+
+    def hits(self, ax, ay, bx, by) -> np.ndarray:
+        """Parameters where segments meet ``inner``'s boundary (as :meth:`Polygon.hits`)."""
+        return self.inner.hits(ax, ay, bx, by)
+
+    def outline(self) -> np.ndarray:
+        """The plate's outline (``inner``'s boundary) as a closed polyline (m), for plots."""
+        return self.inner.outline()
+
+
+def _clip_to_box(ax, ay, bx, by, box) -> tuple[np.ndarray, np.ndarray]:
+    """Liang-Barsky: parameters (t0, t1) of the part of segments a-b (arrays (M,)) in the closed
+    ``box`` (xmin, xmax, ymin, ymax); t0 > t1 where a segment misses it."""
+    xmin, xmax, ymin, ymax = box
+    t0, t1 = np.zeros(ax.shape), np.ones(ax.shape)
+    dx, dy = bx - ax, by - ay
+    for p, q in ((-dx, ax - xmin), (dx, xmax - ax), (-dy, ay - ymin), (dy, ymax - ay)):
+        with np.errstate(divide="ignore", invalid="ignore"):
+            r = q / p
+        parallel = p == 0
+        t1 = np.where(parallel & (q < 0), -1.0, t1)  # parallel and outside
+        t0 = np.where(~parallel & (p < 0), np.maximum(t0, r), t0)
+        t1 = np.where(~parallel & (p > 0), np.minimum(t1, r), t1)
+    return t0, t1
+
+
+Shape = Circle | Polygon | Exterior
+
+
+def plate_shapes(plate) -> tuple[Shape, ...]:
+    """What a ``[plate]`` table's ``shape`` removes from its grid rectangle (m), as cut-out shapes.
+
+    ``rectangle``: nothing; ``disc``: the :class:`Exterior` of the circle of
+    ``diameter`` around ``center``; ``ring``: that and the open inner disc of
+    ``inner_diameter``; ``polygon``: the exterior of the ``outline``.  ``plate``
+    is a resolved :class:`icepd.case.schema.PlateSpec` (or a table with its keys).
+    """
+    get = plate.get if isinstance(plate, dict) else lambda k, d=None: getattr(plate, k, d)
+    kind = get("shape", "rectangle") or "rectangle"
+    lx, ly = float(get("lx")), float(get("ly"))
+    if kind == "rectangle":
+        return ()
+    if kind == "polygon":
+        return (Exterior(Polygon(tuple((float(p[0]), float(p[1])) for p in get("outline"))), lx, ly),)
+    centre = tuple(float(c) for c in (get("center") or (0.5 * lx, 0.5 * ly)))
+    shapes: tuple[Shape, ...] = (Exterior(Circle(centre, 0.5 * float(get("diameter"))), lx, ly),)
+    if kind == "ring":
+        shapes += (Circle(centre, 0.5 * float(get("inner_diameter"))),)
+    return shapes
 
 
 def shape_of(spec) -> Shape:
@@ -252,16 +364,19 @@ def shape_of(spec) -> Shape:
 
 
 def cutout_shapes(case) -> tuple[Shape, ...]:
-    """The shapes of a case's ``[[cutout]]`` entries, in order."""
-    return tuple(shape_of(c) for c in case.cutout)
+    """What is removed from a case's grid rectangle: the plate's shape (:func:`plate_shapes`),
+    then the ``[[cutout]]`` entries, in order."""
+    return plate_shapes(case.plate) + tuple(shape_of(c) for c in case.cutout)
 
 
-def cutout_shapes_from_tables(tables) -> tuple[Shape, ...]:
-    """The shapes of ``[[cutout]]`` tables as read from TOML (e.g. a run's resolved case)."""
+def cutout_shapes_from_tables(tables, plate: dict | None = None) -> tuple[Shape, ...]:
+    """The shapes of ``[[cutout]]`` tables as read from TOML (e.g. a run's resolved case),
+    after those of its ``[plate]`` table when given."""
     from types import SimpleNamespace
 
     keys = ("center", "radius", "vertices", "xmin", "xmax", "ymin", "ymax")
-    return tuple(shape_of(SimpleNamespace(**{**dict.fromkeys(keys), **t})) for t in tables)
+    removed = plate_shapes(plate) if plate is not None else ()
+    return removed + tuple(shape_of(SimpleNamespace(**{**dict.fromkeys(keys), **t})) for t in tables)
 
 
 def inside_any(shapes, x, y, tol: float = 0.0) -> np.ndarray:
@@ -330,18 +445,47 @@ def disc_mask(x, y, disc, tol: float = 0.0) -> np.ndarray:
     return (x - cx) ** 2 + (y - cy) ** 2 <= (r + tol) ** 2
 
 
+def _arc_values(arc: dict) -> tuple[float, float, float, float, float, float]:
+    (cx, cy), r, depth = arc["center"], arc["radius"], arc["depth"]
+    return float(cx), float(cy), float(r), float(depth), math.radians(arc["angle"]), math.radians(arc["half_angle"])
+
+
+def arc_mask(x, y, arc: dict, tol: float = 0.0) -> np.ndarray:
+    """Points of the closed annular sector ``arc``: within ``depth`` (m) inside the circle of
+    ``radius`` (m) around ``center`` [x, y] (m), ``radius - depth <= r <= radius``, and within
+    ``half_angle`` (degrees) of the direction ``angle`` (degrees, anticlockwise from +x) seen from
+    the centre; widened by ``tol``.  A platen's contact on a disc: ``angle = 90`` the top, ``-90``
+    the bottom."""
+    cx, cy, r, depth, angle, half = _arc_values(arc)
+    rho = np.hypot(x - cx, y - cy)
+    off = np.abs(np.angle(np.exp(1j * (np.arctan2(y - cy, x - cx) - angle))))
+    return (rho >= r - depth - tol) & (rho <= r + tol) & (off <= half + 1e-12)
+
+
+def _arc_outline(arc: dict, n: int = 41) -> np.ndarray:
+    cx, cy, r, depth, angle, half = _arc_values(arc)
+    t = np.linspace(angle - half, angle + half, n)
+    rim = np.column_stack([np.cos(t), np.sin(t)])
+    xy = np.vstack([r * rim, (r - depth) * rim[::-1], r * rim[:1]])
+    return xy + np.array([cx, cy])
+
+
 REGION_KINDS = {"box": box_mask, "disc": disc_mask}
 
 
 def region_mask(region: dict, x, y, tol: float = 0.0) -> np.ndarray:
-    """Points of a condition's ``region`` table, ``{box = [...]}`` or ``{disc = [...]}``."""
+    """Points of a condition's ``region`` table, ``{box = [...]}``, ``{disc = [...]}`` or ``{arc = {...}}``."""
     ((kind, values),) = region.items()
+    if kind == "arc":
+        return arc_mask(x, y, values, tol)
     return REGION_KINDS[kind](x, y, [float(a) for a in values], tol)
 
 
 def region_outline(region: dict) -> np.ndarray:
     """(M, 2) closed polyline of a condition's region (m), for plots."""
     ((kind, values),) = region.items()
+    if kind == "arc":
+        return _arc_outline(values)
     if kind == "box":
         return rectangle(*[float(a) for a in values]).outline()
     cx, cy, r = (float(a) for a in values)
