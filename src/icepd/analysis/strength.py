@@ -61,7 +61,27 @@ def strain_at(x: np.ndarray, u: np.ndarray, point, radius: float) -> np.ndarray:
     return 0.5 * (grad + grad.T)
 
 
-def strength_of(case, peak_force: float | None, control_axis: int | None) -> dict:
+def primary_failure_load(history: dict | None, peak_force: float) -> tuple[float, int | None]:
+    """(|F| (N), step) at primary fracture: the highest force on the equilibrium path up to the end of
+    the first unstable load step (the first snap-back: a crack that runs at a fixed displacement),
+    or (|peak_force|, None) when no step was unstable.
+
+    The Brazilian test's failure load (ASTM D3967, ISRM 1978: the load at which the disc splits).  A
+    disc held by bonded platens keeps carrying load after it has split (its halves stay bonded to the
+    platens, no contact law separates them), so the run's overall peak can come later and mean nothing.
+    """
+    if not history or "unstable" not in history or "path_force" not in history:
+        return abs(peak_force), None
+    unstable = [int(s) for s, flag in zip(history["step"], history["unstable"]) if flag]
+    if not unstable:
+        return abs(peak_force), None
+    first = unstable[0]
+    force = np.abs(np.asarray(history["path_force"], dtype=float))
+    upto = np.asarray(history["path_step"]) <= first
+    return float(force[upto].max()), first
+
+
+def strength_of(case, peak_force: float | None, control_axis: int | None, history: dict | None = None) -> dict:
     """The case's strength measure from the peak force (N): ``{"strength": Pa, ...}``.
 
     ``tension``: peak force over the ligament area ``ligament x thickness``
@@ -69,8 +89,10 @@ def strength_of(case, peak_force: float | None, control_axis: int | None) -> dic
     ``three_point_bending``: sigma_f = 3 F L / (2 b h^2) with the span L,
     thickness b and depth h (default ``plate.ly``); ``brazilian``: the
     splitting strength 2 F / (pi D t) (:func:`splitting_strength`, D default
-    ``plate.diameter``), with ``strength.half_angle`` also Hondros' centre
-    stress (``strength_hondros``, :func:`hondros_factor`).
+    ``plate.diameter``) at the primary failure load F (``failure_load``,
+    :func:`primary_failure_load`, from the run's ``history``), with
+    ``strength.half_angle`` also Hondros' centre stress (``strength_hondros``,
+    :func:`hondros_factor`).
     """
     spec = getattr(case, "strength", None)
     measure = getattr(spec, "measure", "none") if spec is not None else "none"
@@ -88,7 +110,10 @@ def strength_of(case, peak_force: float | None, control_axis: int | None) -> dic
         out.update(strength=3.0 * abs(peak_force) * spec.span / (2.0 * b * depth**2), span=spec.span, depth=depth)
     elif measure == "brazilian":
         diameter = spec.diameter if spec.diameter is not None else case.plate.diameter
-        out.update(strength=splitting_strength(peak_force, diameter, b), diameter=diameter)
+        load, step = primary_failure_load(history, peak_force)
+        out.update(
+            strength=splitting_strength(load, diameter, b), diameter=diameter, failure_load=load, failure_load_step=step
+        )
         if spec.half_angle is not None:
             factor = hondros_factor(spec.half_angle)
             out.update(half_angle=spec.half_angle, hondros_factor=factor, strength_hondros=factor * out["strength"])

@@ -93,7 +93,7 @@ def run_case(case, model: Model, quiet: bool = True) -> tuple[QuasiStaticResult,
         quiet=quiet,
     )
     summary = dict(res.summary)
-    summary.update(strength_of(case, summary["peak_force"], "xy".index(summary["control_component"])))
+    summary.update(strength_of(case, summary["peak_force"], "xy".index(summary["control_component"]), res.history))
     measures = fracture_measures(model, res.history)
     summary.update({k: measures[k] for k in FRACTURE_KEYS})
     return res, summary

@@ -205,7 +205,7 @@ def plot_run_dir(run_dir: Path) -> list[Path]:
     case = tomllib.loads(data["case_toml"])
     from icepd.core.geometry import cutout_shapes_from_tables
 
-    data["cutouts"] = cutout_shapes_from_tables(case.get("cutout", []))
+    data["cutouts"] = cutout_shapes_from_tables(case.get("cutout", []), case.get("plate"))
     return plot_arrays(data, Path(run_dir), case["plate"]["lx"], case["plate"]["ly"], title=case.get("name", ""))
 
 

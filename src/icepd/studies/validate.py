@@ -83,6 +83,8 @@ def check_case(case: Case) -> float:
         raise CaseError("precrack: validation against FEM needs an uncracked plate; remove the [[precrack]] entries")
     if case.cutout:
         raise CaseError("cutout: validation against FEM solves the full rectangle; remove the [[cutout]] entries")
+    if case.plate.shape != "rectangle":
+        raise CaseError(f"plate.shape: validation against FEM solves the full rectangle, got '{case.plate.shape}'")
     tractions = [bc for bc in case.bc if bc.type == "traction"]
     if len(tractions) != 1 or tractions[0].edge != "top" or tractions[0].component != "y":
         raise CaseError("bc: validation against FEM needs exactly one traction, on edge 'top' with component 'y'")
