@@ -76,7 +76,12 @@ def quasistatic_lines(s: dict) -> list[str]:
             f"fracture work {s['fracture_work']:.4g} J"
         )
     if s.get("strength") is not None:
-        lines.append(f"strength ({s['strength_measure'].replace('_', ' ')}): {s['strength'] / 1e6:.4g} MPa")
+        line = f"strength ({s['strength_measure'].replace('_', ' ')}): {s['strength'] / 1e6:.4g} MPa"
+        if s.get("failure_load") is not None:
+            line += f" at the failure load {s['failure_load']:.5g} N"
+        if s.get("strength_hondros") is not None:
+            line += f"; Hondros centre stress ({s['half_angle']:g} deg arcs) {s['strength_hondros'] / 1e6:.4g} MPa"
+        lines.append(line)
     lines.append(
         f"{s['broken_bonds']} bonds broken (intergranular fraction "
         + (f"{s['intergranular_fraction']:.3g})" if s["intergranular_fraction"] is not None else "-)")
