@@ -223,6 +223,7 @@ def test_arc_region_selects_the_rim_nodes_in_its_angular_window():
         ({"center": [0.01, R]}, "plate.diameter"),  # off-centre: sticks out of the grid
         ({"shape": "ring", "inner_diameter": D}, "plate.inner_diameter"),  # inner >= outer
         ({"shape": "ring"}, "plate.inner_diameter"),  # missing
+        ({"shape": "ring", "inner_diameter": 1.0e-4}, "plate.inner_diameter"),  # a hole between the nodes
         ({"outline": [[0, 0], [1, 0], [1, 1]]}, "plate.outline"),  # not a key of the disc
         ({"shape": "polygon", "diameter": None, "outline": [[0, 0], [D, D], [D, 0], [0, D]]}, "plate.outline"),
         ({"shape": "polygon", "diameter": None, "outline": [[0, 0], [D / 2, 0], [D, 0]]}, "plate.outline"),
@@ -285,6 +286,16 @@ def test_cli_exits_2_on_an_oversized_disc(tmp_path, capsys):
     assert main(["run", str(path), "--out", str(tmp_path / "run"), "--quiet"]) == 2
     assert "plate.diameter: the disc of diameter 0.025 m" in capsys.readouterr().err
     assert list(tmp_path.iterdir()) == [path]
+
+
+def test_fem_validation_refuses_a_shaped_plate():
+    from icepd.studies.validate import check_case
+
+    data = disc_case(40, bc=[{"type": "fixed", "edge": "bottom", "components": ["x", "y"]}])
+    data["bc"].append({"type": "traction", "edge": "top", "component": "y", "value": 1.0e6})
+    data["solver"] = {"kind": "static", "kinematics": "linear"}
+    with pytest.raises(CaseError, match=r"^plate.shape: validation against FEM solves the full rectangle"):
+        check_case(case_from_dict(data))
 
 
 def test_resolved_disc_case_round_trips():

@@ -219,7 +219,13 @@ def check_node_sets(case: Case) -> None:
     dx, g = case.dx, case.grid
     x, y = np.meshgrid((np.arange(g.nx) + 0.5) * dx, (np.arange(g.ny) + 0.5) * dx)
     tol = geometry.TOLERANCE * dx
-    removed = geometry.inside_any(geometry.plate_shapes(case.plate), x, y, tol)
+    shapes = geometry.plate_shapes(case.plate)
+    removed = geometry.inside_any(shapes, x, y, tol)
+    if case.plate.shape == "ring" and not shapes[1].contains(x, y, tol).any():
+        raise CaseError(
+            f"plate.inner_diameter: the ring's hole of {case.plate.inner_diameter:g} m removes no node "
+            f"(dx = {dx:.6g} m); make it larger or use plate.shape = 'disc'"
+        )
     if removed.all():
         raise CaseError(
             f"plate.shape: the '{case.plate.shape}' outline holds no node (node centres at "

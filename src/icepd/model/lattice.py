@@ -113,7 +113,9 @@ class Lattice:
     a node (real or virtual) strictly inside one does not exist (its region
     is :data:`REGION_NONE`), and a bond whose segment meets a cut-out's
     interior is not a bond (:attr:`bond_exists`), so it is never counted as
-    damage.  The grid itself stays the full rectangle.
+    damage.  The grid itself stays the full rectangle; a shaped plate
+    (``[plate] shape``) comes as one more cut-out, its outline's
+    :class:`~icepd.core.geometry.Exterior`.
     """
 
     nx: int
