@@ -125,7 +125,9 @@ def mutations(name: str) -> list[tuple]:
         parts = key.split(".")
         if applies(data) and (parts[0] in data and (len(parts) == 1 or parts[1] in data[parts[0]])):
             out.append(("delete", key, key))
-    size = max(data["plate"]["lx"], data["plate"]["ly"])
+    plate = data["plate"]  # a shaped plate (disc, ring, polygon) may leave lx and ly to its outline
+    outline = [abs(c) for point in plate.get("outline", []) for c in point]
+    size = max(plate.get("lx", 0.0), plate.get("ly", 0.0), plate.get("diameter", 0.0), *outline)
     for array, keys in POINT_KEYS.items():
         for i, item in enumerate(data.get(array, [])):
             for key in keys:
@@ -142,8 +144,12 @@ def mutations(name: str) -> list[tuple]:
                 out.append(("delete", f"bc.{i}.{where}", f"bc.{i}.{where}"))
         if "region" in bc:
             ((kind, v),) = bc["region"].items()
-            moved = [v[0] + 10 * size, v[1] + 10 * size] + v[2:] if kind == "disc" else [a + 10 * size for a in v]
-            out.append(("move", f"bc.{i}.region", [(f"bc.{i}.region.{kind}", moved)]))
+            if kind == "arc":  # an arc of the outline: move its centre
+                centre = [c + 10 * size for c in v["center"]]
+                out.append(("move", f"bc.{i}.region", [(f"bc.{i}.region.arc.center", centre)]))
+            else:
+                moved = [v[0] + 10 * size, v[1] + 10 * size] + v[2:] if kind == "disc" else [a + 10 * size for a in v]
+                out.append(("move", f"bc.{i}.region", [(f"bc.{i}.region.{kind}", moved)]))
     for i, r in enumerate(data.get("no_fail", [])):
         out.append(("move", f"no_fail.{i}", [(f"no_fail.{i}.{k}", r[k] + 10 * size) for k in ("xmin", "xmax")]))
     for i, ind in enumerate(data.get("indenter", [])):
