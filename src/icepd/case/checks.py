@@ -5,7 +5,9 @@ wrong types and impossible values raise :class:`~icepd.case.schema.CaseError`
 with a message that names the key (``grid.nx``) and says what is allowed.
 Single values are checked from the schema's field metadata (:func:`_build`);
 rules across keys are the ``_check_*`` functions, with the shape and
-indenter rules in :mod:`icepd.case.shapes`.
+indenter rules in :mod:`icepd.case.shapes` and the points and regions
+against the plate's nodes (pins, regions, no-fail boxes, pre-crack ends,
+grain seeds) in :mod:`icepd.case.geometry_checks`.
 """
 
 from __future__ import annotations
@@ -99,6 +101,9 @@ def case_from_dict(data: dict, source: str | None = None) -> Case:
         if name in data:
             parts[name] = _build(cls, data[name], name)
     parts.setdefault("material", MaterialSpec())
+    from icepd.case.shapes import resolve_plate
+
+    parts["plate"] = resolve_plate(parts["plate"])
     for name, cls in ARRAYS.items():
         items = data.get(name, [])
         if not isinstance(items, list):
@@ -191,18 +196,10 @@ def _check_consistency(case: Case) -> None:
     for i, c in enumerate(case.cutout):
         check_cutout(c, f"cutout.{i}")
     check_node_sets(case)
-    for i, pc in enumerate(case.precrack):
-        if pc.start == pc.end:
-            raise CaseError(f"precrack.{i}.end: a pre-crack needs two distinct points")
-        if not _segment_meets_box(pc.start, pc.end, p.lx, p.ly):
-            raise CaseError(
-                f"precrack.{i}: the segment {pc.start} -> {pc.end} (m) lies entirely outside the "
-                f"plate [0, {p.lx:g}] x [0, {p.ly:g}] m; it would remove no bond"
-            )
-    for i, r in enumerate(case.no_fail):
-        if not (r.xmin < r.xmax and r.ymin < r.ymax):
-            raise CaseError(f"no_fail.{i}: need xmin < xmax and ymin < ymax")
     _check_indenters(case)
+    from icepd.case.geometry_checks import check_geometry
+
+    check_geometry(case)
 
 
 def _check_quasistatic(case: Case) -> None:
@@ -239,6 +236,10 @@ def _check_quasistatic(case: Case) -> None:
     if st is not None and st.measure != "three_point_bending" and (st.span is not None or st.depth is not None):
         key = "span" if st.span is not None else "depth"
         raise CaseError(f"strength.{key}: only for measure = 'three_point_bending' (got measure = '{st.measure}')")
+    if st is not None:
+        from icepd.case.shapes import check_brazilian
+
+        check_brazilian(case)
 
 
 def _check_indenters(case: Case) -> None:
@@ -279,7 +280,7 @@ def _check_bc(bc: BCSpec, where: str, solver_kind: str) -> None:
     if bc.type == "pin":
         for key in ("edge", "region"):
             if getattr(bc, key) is not None:
-                raise CaseError(f"{where}.{key}: not for type = 'pin' (it pins the node nearest to 'at')")
+                raise CaseError(f"{where}.{key}: not for type = 'pin' (it pins the real node nearest to 'at')")
     elif bc.type == "traction":
         if bc.region is not None:
             raise CaseError(
@@ -332,21 +333,6 @@ def _check_bc_names(bcs) -> None:
             )
 
 
-def _segment_meets_box(a, b, lx: float, ly: float) -> bool:
-    """Does the segment a-b meet the closed rectangle [0, lx] x [0, ly]?  (Liang-Barsky clip.)"""
-    t0, t1 = 0.0, 1.0
-    dx, dy = b[0] - a[0], b[1] - a[1]
-    for p, q in ((-dx, a[0]), (dx, lx - a[0]), (-dy, a[1]), (dy, ly - a[1])):
-        if p == 0:
-            if q < 0:
-                return False
-        elif p < 0:
-            t0 = max(t0, q / p)
-        else:
-            t1 = min(t1, q / p)
-    return t0 <= t1
-
-
 def _check_grains(g: GrainsSpec) -> None:
     sources = [k for k in ("count", "mean_size", "seeds", "file") if getattr(g, k) is not None]
     if len(sources) != 1:
@@ -359,8 +345,10 @@ def _check_grains(g: GrainsSpec) -> None:
             if not isinstance(s, list) or not _point(s)[0]:
                 raise CaseError(f"grains.seeds.{i}: must be a pair of finite numbers [x, y] (m)")
     if isinstance(g.theta_deg, list):
-        if not all(isinstance(t, NUM) and not isinstance(t, bool) for t in g.theta_deg):
-            raise CaseError("grains.theta_deg: must be a number or a list of numbers (degrees)")
+        if not all(isinstance(t, NUM) and not isinstance(t, bool) and math.isfinite(t) for t in g.theta_deg):
+            raise CaseError(
+                f"grains.theta_deg: must be a number or a list of finite numbers (degrees), got {g.theta_deg}"
+            )
         n = len(g.seeds) if g.seeds is not None else g.count
         if n is not None and len(g.theta_deg) != n:
             raise CaseError(f"grains.theta_deg: {len(g.theta_deg)} angles given for {n} grains")

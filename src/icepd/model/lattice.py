@@ -113,7 +113,9 @@ class Lattice:
     a node (real or virtual) strictly inside one does not exist (its region
     is :data:`REGION_NONE`), and a bond whose segment meets a cut-out's
     interior is not a bond (:attr:`bond_exists`), so it is never counted as
-    damage.  The grid itself stays the full rectangle.
+    damage.  The grid itself stays the full rectangle; a shaped plate
+    (``[plate] shape``) comes as one more cut-out, its outline's
+    :class:`~icepd.core.geometry.Exterior`.
     """
 
     nx: int
@@ -208,10 +210,12 @@ class Lattice:
         """(NY, NX) bool: the virtual layers outside ``edge``."""
         return self.region == REGION_VIRTUAL[edge]
 
-    def nearest_node(self, point) -> tuple[int, int]:
-        """(iy, ix) of the existing node nearest to ``point`` (m)."""
+    def nearest_node(self, point, among: np.ndarray | None = None) -> tuple[int, int]:
+        """(iy, ix) of the node nearest to ``point`` (m) among the nodes ``among``
+        ((NY, NX) bool, default the existing ones); of nodes equally near, the
+        first in row-major order (the smallest y, then the smallest x)."""
         x, y = self.coordinates
-        d = np.where(self.exists, (x - point[0]) ** 2 + (y - point[1]) ** 2, np.inf)
+        d = np.where(self.exists if among is None else among, (x - point[0]) ** 2 + (y - point[1]) ** 2, np.inf)
         iy, ix = np.unravel_index(np.argmin(d), d.shape)
         return int(iy), int(ix)
 
