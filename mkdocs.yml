@@ -58,6 +58,7 @@ nav:
       - Validation against FEM: validation.md
       - Dynamic fracture: fracture.md
   - Strength tests: strength.md
+  - Softening bonds (strength of the ice): softening.md
   - Ice against structures: ice_loads.md
   - Sweeps: sweeps.md
   - Performance: performance.md

@@ -11,6 +11,7 @@ at delta = 3.015 dx, docs/strength.md).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -180,7 +181,14 @@ def softening_law(
         def excess(s: float) -> float:
             return uniaxial_peak(stencil, c1, thickness, s, shape_at(s))[0] / tensile_strength - 1.0
 
-        s0 = brentq(excess, 0.9 * s0, 1.1 * s0, xtol=1e-13 * s0, rtol=1e-12)
+        # the lattice's peak lies near E_c1 s0, E_c1 the modulus of the interior constant c1 (E for an
+        # isotropic plate, less its 0.34% lattice deficit; 8 Q12 / 3 = 0.96 E for the paper's ice):
+        # bracket the root there, below the largest s0 that still has a tail
+        tail_limit = math.sqrt(2.0 * area / softening.minimum_area_factor(name))
+        lo, hi = 0.8 * s0, min(1.25 * s0, (1.0 - 1e-6) * tail_limit)
+        if excess(hi) < 0.0:  # the strength needs an s0 without a tail
+            shape_at(1.25 * s0)  # raises the refusal with the limit
+        s0 = brentq(excess, lo, hi, xtol=1e-13 * s0, rtol=1e-12)
         shape = shape_at(s0)
     return SofteningLaw(
         name=name,
