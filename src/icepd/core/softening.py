@@ -12,10 +12,13 @@ stretch ``sf``: per unit bond constant the force-stretch envelope is
 
 - ``"bilinear"`` (Zaccariotto et al. 2015): linearly from ``(s0, s0)`` to ``(sf, 0)``;
 - ``"trilinear"`` (Hobbs et al. 2022, pypd): steeply to ``(s1, beta s0)``, then
-  linearly to ``(sf, 0)``, with ``beta`` = :data:`TRILINEAR_BETA` (Hobbs et al.'s
-  0.25).  icepd fixes the kink at ``s1`` = :data:`TRILINEAR_KINK` ``* s0``
-  (Hobbs et al. tie ``s1 - s0`` to ``sf - s0``, which makes the steep part, and
-  with it the strength, follow the horizon: docs/strength.md, "Softening bonds").
+  linearly to ``(sf, 0)``, with ``beta`` = :data:`TRILINEAR_BETA` (0.25) and the
+  kink where Hobbs et al. put it, ``s1 - s0 = (sf - s0) / gamma``,
+  ``gamma = (3 + 2 beta) / (2 beta (1 - beta))``: the steep part then holds a
+  fixed share (37.5%) of the softening energy, so the peak load of a notched
+  specimen follows Gc (a kink fixed at a multiple of ``s0`` would hold an energy
+  ~ f_t^2 delta / E instead, and notched strengths would follow the grid:
+  docs/softening.md).
 
 Both envelopes are ``phi = min(s, max(a1 - b1 s, a2 - b2 s))`` (two lines;
 the bilinear law's second line is 0).  A bond stretched to ``h`` (its largest
@@ -42,8 +45,8 @@ BOND_LAWS = ("pmb", "bilinear", "trilinear")
 SOFTENING_LAWS = ("bilinear", "trilinear")
 #: trilinear law: the force at the kink, as a fraction of the peak (Hobbs et al. 2022)
 TRILINEAR_BETA = 0.25
-#: trilinear law: the kink's stretch over the strength stretch, s1 / s0 (icepd's choice)
-TRILINEAR_KINK = 1.5
+#: trilinear law: ``(sf - s0) / (s1 - s0)`` (Hobbs et al. 2022, after Yang et al.)
+TRILINEAR_GAMMA = (3.0 + 2.0 * TRILINEAR_BETA) / (2.0 * TRILINEAR_BETA * (1.0 - TRILINEAR_BETA))
 
 
 @dataclass(frozen=True)
@@ -91,15 +94,18 @@ def shape_for(law: str, s0: float, area: float) -> Shape:
         return Shape(kink=ratio, beta=0.0, ratio=ratio)
     if law != "trilinear":
         raise ValueError(f"unknown softening law {law!r}; one of {SOFTENING_LAWS}")
-    k, b = TRILINEAR_KINK, TRILINEAR_BETA
-    before_tail = 1.0 + (k - 1.0) * (1.0 + b)
-    ratio = k + (2.0 * area / (s0 * s0) - before_tail) / b
-    return Shape(kink=k, beta=b, ratio=ratio)
+    b, g = TRILINEAR_BETA, TRILINEAR_GAMMA
+    # area = s0^2 / 2 + s0 L ((1 + b) / g + b (1 - 1 / g)) / 2 with L = sf - s0 and s1 = s0 + L / g
+    span = (2.0 * area / (s0 * s0) - 1.0) / ((1.0 + b) / g + b * (1.0 - 1.0 / g))  # L / s0
+    return Shape(kink=1.0 + span / g, beta=b, ratio=1.0 + span)
 
 
 def minimum_area_factor(law: str) -> float:
-    """The envelope area, in units of ``s0^2 / 2``, below which ``law`` has no tail (sf <= s1)."""
-    return 1.0 if law == "bilinear" else 1.0 + (TRILINEAR_KINK - 1.0) * (1.0 + TRILINEAR_BETA)
+    """The envelope area, in units of ``s0^2 / 2``, below which ``law`` has no softening (sf <= s0): 1 for
+    both laws (the trilinear kink lies between s0 and sf)."""
+    if law not in SOFTENING_LAWS:
+        raise ValueError(f"unknown softening law {law!r}; one of {SOFTENING_LAWS}")
+    return 1.0
 
 
 def kernel_tables(s0_table: np.ndarray, shape: Shape) -> tuple[np.ndarray, ...]:
@@ -171,8 +177,7 @@ def horizon_limit(E: float, Gc: float, tensile_strength: float, cut_factor: floa
     any horizon for a given ``delta / dx``; ``9 / (2 pi)`` in the continuum).  The
     envelope area ``Gc / (cut_factor E delta)`` must exceed
     ``minimum_area_factor * s0^2 / 2``: ``delta < 2 E Gc / (cut_factor m f_t^2)``, about
-    1.4 ``l_ch`` for the bilinear law and 0.86 ``l_ch`` for the trilinear one
-    (``l_ch = E Gc / f_t^2``, Hillerborg's characteristic length).
+    1.4 ``l_ch`` (``l_ch = E Gc / f_t^2``, Hillerborg's characteristic length).
     """
     return 2.0 * E * Gc / (cut_factor * minimum_area_factor(law) * tensile_strength**2)
 

@@ -11,7 +11,6 @@ at delta = 3.015 dx, docs/strength.md).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -85,16 +84,15 @@ class SofteningLaw:
 
     Attributes:
         name: "bilinear" or "trilinear"
-        tensile_strength: f_t (Pa); for the trilinear law the peak of the model's
-            uniaxial stress-strain curve
-        s0: strength stretch of grain-interior bonds
+        tensile_strength: f_t (Pa)
+        s0: strength stretch of grain-interior bonds, ``f_t / E``
         shape: the envelope's :class:`~icepd.core.softening.Shape` (``sf = shape.ratio * s0``)
         cut_factor: the lattice's cut energy over ``E delta A`` (dimensionless,
             :func:`icepd.core.softening.horizon_limit`)
         horizon_limit: the largest horizon (m) with a tail for this f_t and Gc (at ``s0 = f_t / E``)
         pmb_cut_ratio: what a straight cut costs, in Gc, with brittle bonds at
             Eq 7's critical stretch on the same lattice (for comparison)
-        uniaxial_peak: the lattice's uniaxial peak stress (Pa) with this law
+        uniaxial_peak: the homogeneously strained lattice's uniaxial peak stress (Pa) with this law
     """
 
     name: str
@@ -136,26 +134,20 @@ def softening_law(
 ) -> SofteningLaw:
     """The softening law ``name`` for interior bonds of constant ``c1`` (N/m^6) on ``stencil``.
 
-    Calibrated on the lattice, as ``c1`` is to ``E``:
-
-    - the envelope's area ``A = Gc / cut_energy_per_area``: a straight cut costs
-      exactly ``Gc`` J/m^2 (its tail ``sf`` follows);
-    - trilinear law: the strength stretch ``s0`` so that the lattice's uniaxial
-      stress-strain curve (:func:`uniaxial_peak`) peaks at ``tensile_strength``
-      (a correction of < 1%: the peak lies at about ``E s0``);
-    - bilinear law: ``s0 = f_t / E``.  Its bonds along the load reach ``s0`` first
-      and then soften slowly while the others still stiffen, so its peak lies
-      above f_t, more the longer the tail (``sf / s0 ~ 1 / delta``; 1.05-1.31 f_t
-      for delta = 1.2-0.15 mm at f_t = 2 MPa, Gc = 1 J/m^2): not calibrated, as
-      the peak then needs strains far beyond any a specimen reaches before it
-      localises.  Its strength follows the grid; it is kept for comparison.
+    Calibrated on the lattice, as ``c1`` is to ``E``: the envelope's area ``A = Gc / cut_energy_per_area``
+    (a straight cut costs exactly ``Gc`` J/m^2; its tail ``sf`` follows),
+    and ``s0 = f_t / E``: a bond's strength is the ice's.  :attr:`SofteningLaw.uniaxial_peak` reports
+    the peak of the homogeneously strained lattice (Cauchy-Born, :func:`uniaxial_peak`), which lies
+    above f_t once bonds along the load soften while the others still stiffen (trilinear 1.00, 1.05,
+    1.11, 1.21 f_t; bilinear 1.06, 1.12, 1.24, 1.31 f_t at delta = 1.2, 0.6, 0.3, 0.15 mm, f_t = 2 MPa,
+    Gc = 1 J/m^2).  Specimens do not follow it: they localise at the first bonds' strength, and a
+    tension specimen's strength is the same at two horizons (docs/softening.md), while calibrating
+    ``s0`` to that peak made it fall by 8% when the horizon halved.
 
     ``E`` (Pa); ``s0_pmb``: Eq 7's brittle critical stretch, for
     :attr:`SofteningLaw.pmb_cut_ratio`.  Raises ``ValueError`` when the horizon is
     too large for a tail (the message gives the limit).
     """
-    from scipy.optimize import brentq
-
     per_area = cut_energy_per_area(stencil, c1, thickness)
     area = Gc / per_area
     cut_factor = per_area / (E * stencil.horizon)
@@ -176,20 +168,7 @@ def softening_law(
 
     s0 = tensile_strength / E
     shape = shape_at(s0)
-    if name == "trilinear":
 
-        def excess(s: float) -> float:
-            return uniaxial_peak(stencil, c1, thickness, s, shape_at(s))[0] / tensile_strength - 1.0
-
-        # the lattice's peak lies near E_c1 s0, E_c1 the modulus of the interior constant c1 (E for an
-        # isotropic plate, less its 0.34% lattice deficit; 8 Q12 / 3 = 0.96 E for the paper's ice):
-        # bracket the root there, below the largest s0 that still has a tail
-        tail_limit = math.sqrt(2.0 * area / softening.minimum_area_factor(name))
-        lo, hi = 0.8 * s0, min(1.25 * s0, (1.0 - 1e-6) * tail_limit)
-        if excess(hi) < 0.0:  # the strength needs an s0 without a tail
-            shape_at(1.25 * s0)  # raises the refusal with the limit
-        s0 = brentq(excess, lo, hi, xtol=1e-13 * s0, rtol=1e-12)
-        shape = shape_at(s0)
     return SofteningLaw(
         name=name,
         tensile_strength=float(tensile_strength),
