@@ -104,7 +104,8 @@ def main(argv=None) -> int:
                 warm[name].append(warm_run(trees[name], tmp / f"cache-{name}", tmp / f"{name}-{i}"))
     for name in trees:
         for key in KEYS:
-            print(f"{name:6s} {key:16s} wall {describe(cold[name][key])}")
+            if cold[name][key]:  # none with --rounds 0
+                print(f"{name:6s} {key:16s} wall {describe(cold[name][key])}")
         print(f"{name:6s} {'warm, alternating':16s} wall {describe([w for w, _ in warm[name]])}")
         print(f"{name:6s} {'warm, alternating':16s} solver {describe([s for _, s in warm[name]])}")
     return 0
