@@ -94,7 +94,8 @@ def sweep_strength_plot(rows: list[dict], path: Path) -> Path:
     grids = sorted({k[1] for k in series}, key=str)
     for key, members in sorted(series.items(), key=lambda kv: tuple(str(v) for v in kv[0])):
         gbc, nx = key
-        label = f"GBC = {gbc}" + (f", nx = {nx}" if nx is not None else "")
+        parts = ([f"GBC = {gbc}"] if gbc is not None else []) + ([f"nx = {nx}"] if nx is not None else [])
+        label = ", ".join(parts) or "strength"  # GBC only where the sweep varies it
         d = np.array([float(r["grains.mean_size"]) for r in members]) * 1e3
         s = np.array([float(r["strength"]) for r in members]) / 1e6
         color = f"C{gbcs.index(gbc) % 10}"  # colour: GBC; marker and line: resolution
