@@ -281,3 +281,15 @@ def test_tension_strength_does_not_depend_on_the_horizon():
     1.8778 MPa); with brittle bonds it rises by 1.39-1.43 (s0 ~ delta^-1/2)."""
     coarse, fine = tension_strength(25), tension_strength(50)
     assert fine["strength"] / coarse["strength"] == pytest.approx(0.99254, abs=1e-3)
+
+
+def test_static_breaking_is_refused_not_ignored():
+    """ADR statics are elastic: solver.breaking = true in a static case was silently ignored; now it is
+    refused, naming the key (a relaxation that breaks bonds under the full load at once broke the
+    loaded row's bonds in its first, undamped iterations and never converged: measured, 14 bonds and
+    a residual of 0.33 after 200 000 iterations at half the tensile strength)."""
+    data = copy.deepcopy(PLATE)
+    data["solver"] = {"kind": "static", "kinematics": "linear", "breaking": True}
+    data["bc"].append({"type": "traction", "edge": "top", "component": "y", "value": 1e6})
+    with pytest.raises(CaseError, match=r"solver\.breaking.*static"):
+        case_from_dict(data)

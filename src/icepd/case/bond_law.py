@@ -1,4 +1,4 @@
-"""Rules across keys for the bond law (``material.bond_law`` and what it needs)."""
+"""Rules across keys for the bond law (``material.bond_law`` and what it needs) and bond breaking."""
 
 from __future__ import annotations
 
@@ -12,6 +12,11 @@ def check_bond_law(case: Case) -> None:
     and is checked when the model is built (:mod:`icepd.model.softening`).
     """
     m, s = case.material, case.solver
+    if s.kind == "static" and s.breaking:
+        raise CaseError(
+            "solver.breaking: a static solve (ADR) is elastic; bonds break or soften in dynamic and "
+            "quasi-static runs (solver.kind = 'quasistatic' for a load to failure); remove solver.breaking"
+        )
     if m.bond_law == "pmb":
         if m.tensile_strength is not None:
             raise CaseError(
