@@ -308,23 +308,27 @@ def test_toml_blocks_parse(block):
 PYTHON_BLOCKS = [b for b in ALL_BLOCKS if b.lang == "python"]
 
 
-def _run_python(block: Block, where: Path, monkeypatch) -> None:
+def _run_python(block: Block, where: Path, monkeypatch) -> float:
+    """Run ``block`` in ``where``; returns the CPU seconds this process spent on it (all its threads:
+    the work the example costs, which other jobs on the machine do not inflate as they do wall time)."""
     monkeypatch.chdir(where)
-    start = time.perf_counter()
+    start = time.process_time()
     exec(compile(block.text, block.id, "exec"), {"__name__": "__docs__"})
-    return time.perf_counter() - start
+    return time.process_time() - start
 
 
 @pytest.mark.parametrize("block", [b for b in PYTHON_BLOCKS if not b.text.startswith("# slow")], ids=lambda b: b.id)
 def test_python_block(block, tmp_path, monkeypatch):
     """A short Python example runs in a temporary directory (copies of the inputs; its outputs land there),
-    in under 5 s once numba's cache holds the kernels (a cold cache times the compile, not the example)."""
+    in under 5 CPU seconds of this process once numba's cache holds the kernels (a cold cache times the
+    compile, not the example; CPU time, not wall time, so a loaded machine does not fail it: the
+    README's example measured 9.0 s of wall time at load 7-9 and passed at 3-4 s when quiet)."""
     from icepd.kernels.cache import kernels_cached
 
     warm = kernels_cached()
     seconds = _run_python(block, _workdir(tmp_path), monkeypatch)
     if warm:
-        assert seconds < 5, f"{block.id} took {seconds:.1f} s: mark it '# slow' on its first line"
+        assert seconds < 5, f"{block.id} took {seconds:.1f} s of CPU: mark it '# slow' on its first line"
 
 
 LINK = re.compile(r"\]\(([^)\s]+)\)")
