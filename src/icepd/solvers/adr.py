@@ -166,7 +166,7 @@ def solve_static(
     t0 = time.perf_counter()
     bar = progress_bar(max_iterations, "static (ADR)", quiet)
     damping = 0.0
-    tuner = ThreadTuner(field_.threads)  # the faster of field_.threads and 1, by timed iterations
+    tuner = ThreadTuner(field_.threads)  # the fastest thread count of its ladder, by timed iterations
     with numba_threads(field_.threads):  # node passes as the force kernel
         for it in range(1, max_iterations + 1):
             field_.threads = tuner.begin()

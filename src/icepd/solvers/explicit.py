@@ -137,7 +137,7 @@ def solve_dynamic(
         )
         history, snapshots = resume.history, resume.snapshots
 
-    tuner = ThreadTuner(st.field.threads)  # the faster of the field's threads and 1, by timed steps
+    tuner = ThreadTuner(st.field.threads)  # the fastest thread count of its ladder, by timed steps
     with numba_threads(st.field.threads):  # node passes as the force kernel
         if resume is None:
             append_row(history, observe(st, 0, elastic, observers))
