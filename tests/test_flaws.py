@@ -63,3 +63,18 @@ def test_flaw_seed_changes_the_choice_and_zero_removes_nothing():
 def test_flaw_fraction_out_of_range_is_refused(value):
     with pytest.raises(CaseError, match=r"grains\.flaw_fraction"):
         case_from_dict({**POLY, "grains": {**POLY["grains"], "flaw_fraction": value}})
+
+
+def test_flaw_count_cracks_the_longest_facets():
+    """grains.flaw_count = 2: the two facets with the most bonds across are removed whole, no other."""
+    model = poly_model(flaw_count=2)
+    facets = facet_state(model)
+    flawed = sorted(key for key, (n, r) in facets.items() if r > 0)
+    longest = sorted(sorted(facets, key=lambda key: -facets[key][0])[:2])
+    assert flawed == longest
+    assert all(facets[key][1] == facets[key][0] for key in flawed)
+
+
+def test_flaw_count_and_fraction_together_are_refused():
+    with pytest.raises(CaseError, match=r"grains\.flaw_count"):
+        case_from_dict({**POLY, "grains": {**POLY["grains"], "flaw_count": 1, "flaw_fraction": 0.1}})

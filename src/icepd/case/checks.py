@@ -180,6 +180,8 @@ def _check_consistency(case: Case) -> None:
     elif case.grains is not None:
         raise CaseError("grains: a [grains] table needs material.model = 'ice'")
     check_bond_law(case)
+    if case.grains is not None and case.grains.flaw_count and case.grains.flaw_fraction:
+        raise CaseError("grains.flaw_count: give grains.flaw_count or grains.flaw_fraction, not both")
     for i, bc in enumerate(case.bc):
         _check_bc(bc, f"bc.{i}", s.kind)
     _check_bc_names(case.bc)

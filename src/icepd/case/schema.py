@@ -208,6 +208,13 @@ class GrainsSpec:
         "that are pre-cracked: their bonds are removed at t = 0, as pre-cracks are (flaws of one grain "
         "facet, where cracks in ice nucleate; docs/strength.md)",
     )
+    flaw_count: int = _spec(
+        0,
+        kind=int,
+        check=lambda v: (v >= 0, "must be >= 0"),
+        doc="pre-crack the N longest grain-boundary facets (most bonds across) instead of a random "
+        "fraction: where cracks in ice nucleate first (docs/softening.md); not with flaw_fraction",
+    )
     flaw_seed: int | None = _spec(
         None, kind=int, doc="random seed of the choice of flawed facets (default: grains.seed)"
     )

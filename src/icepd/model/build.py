@@ -306,11 +306,12 @@ def build_model(case: Case) -> Model:
     loads = build_loads(case, lattice)
     segments = [(tuple(pc.start), tuple(pc.end)) for pc in case.precrack]
     flaws = None
-    if case.grains is not None and case.grains.flaw_fraction > 0.0:
+    if case.grains is not None and (case.grains.flaw_fraction > 0.0 or case.grains.flaw_count > 0):
         from icepd.model.grains import flawed_facet_cuts
 
         g = case.grains
-        flaws = flawed_facet_cuts(lattice, grain, g.flaw_fraction, g.seed if g.flaw_seed is None else g.flaw_seed)
+        seed = g.seed if g.flaw_seed is None else g.flaw_seed
+        flaws = flawed_facet_cuts(lattice, grain, g.flaw_fraction, seed, count=g.flaw_count)
     bonds = bondlib.build_bonds(lattice, law, segments, loads.no_fail, extra_cuts=flaws)
     if soft is not None:
         bonds.soften(soft.shape)

@@ -376,16 +376,18 @@ def _clip_segments(seg: np.ndarray, lx: float, ly: float) -> np.ndarray:
     return np.clip(out, 0.0, [lx, ly])
 
 
-def flawed_facet_cuts(lattice, grain: np.ndarray, fraction: float, seed: int) -> np.ndarray | None:
-    """(K, NY, NX) bool: the bonds across a random ``fraction`` of the grain-boundary facets, or None.
+def flawed_facet_cuts(lattice, grain: np.ndarray, fraction: float, seed: int, count: int = 0) -> np.ndarray | None:
+    """(K, NY, NX) bool: the bonds across the flawed grain-boundary facets, or None without flaws.
 
     A facet is the boundary between two neighbouring grains (a pair of grain
-    ids that some bond joins); ``round(fraction * facets)`` of them are chosen
-    with ``numpy.random.default_rng(seed)`` and every bond joining their two
-    grains is marked (both copies: the pair is unordered).  ``grain`` (NY, NX)
-    grain id per node.
+    ids that some bond joins).  ``count > 0``: the ``count`` longest facets, by
+    the number of bonds across them (ties: the lower grain pair); else
+    ``round(fraction * facets)`` of them chosen with
+    ``numpy.random.default_rng(seed)``.  Every bond joining the two grains of a
+    flawed facet is marked (both copies: the pair is unordered).  ``grain``
+    (NY, NX) grain id per node.
     """
-    if fraction <= 0.0:
+    if fraction <= 0.0 and count <= 0:
         return None
     from icepd.model.bonds import neighbour_value
 
@@ -394,10 +396,13 @@ def flawed_facet_cuts(lattice, grain: np.ndarray, fraction: float, seed: int) ->
     for k in range(lattice.stencil.size):
         far = neighbour_value(lattice, grain, k, fill=-1)
         across = (far >= 0) & (far != grain)
-        a, b = np.minimum(grain, far)[across], np.maximum(grain, far)[across]
-        keys.append(np.unique(a.astype(np.int64) * n_grains + b))
-    facets = np.unique(np.concatenate(keys)) if keys else np.zeros(0, dtype=np.int64)
-    chosen = np.random.default_rng(seed).choice(facets, size=int(round(fraction * len(facets))), replace=False)
+        keys.append(np.minimum(grain, far)[across].astype(np.int64) * n_grains + np.maximum(grain, far)[across])
+    all_keys = np.concatenate(keys) if keys else np.zeros(0, dtype=np.int64)
+    facets, bonds_across = np.unique(all_keys, return_counts=True)
+    if count > 0:
+        chosen = facets[np.argsort(-bonds_across, kind="stable")[: min(count, len(facets))]]
+    else:
+        chosen = np.random.default_rng(seed).choice(facets, size=int(round(fraction * len(facets))), replace=False)
     cuts = np.zeros((lattice.stencil.size,) + lattice.shape, dtype=bool)
     for k in range(lattice.stencil.size):
         far = neighbour_value(lattice, grain, k, fill=-1)
