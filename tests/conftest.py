@@ -36,14 +36,17 @@ PULLED = {
 
 
 def make_case(base: dict, **changes):
-    """Copy ``base`` and set dotted keys, e.g. make_case(UNIAXIAL, **{"grid.nx": 40})."""
+    """Copy ``base`` and set dotted keys, e.g. make_case(UNIAXIAL, **{"grid.nx": 40}); None removes the key."""
     data = copy.deepcopy(base)
     for key, value in changes.items():
         node = data
         parts = key.split(".")
         for p in parts[:-1]:
             node = node.setdefault(p, {})
-        node[parts[-1]] = value
+        if value is None:
+            node.pop(parts[-1], None)
+        else:
+            node[parts[-1]] = value
     return case_from_dict(data)
 
 

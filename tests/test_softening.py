@@ -14,6 +14,7 @@ import math
 import numpy as np
 import pytest
 
+from conftest import make_case
 from icepd.case import CaseError, case_from_dict
 from icepd.core import softening
 from icepd.kernels.bond_force import half_stencil
@@ -35,14 +36,8 @@ PLATE = {
 
 
 def plate_case(**changes):
-    data = copy.deepcopy(PLATE)
-    for key, value in changes.items():
-        table, name = key.split(".")
-        if value is None:
-            data[table].pop(name, None)
-        else:
-            data[table][name] = value
-    return case_from_dict(data)
+    """PLATE with dotted-key changes (None removes a key), validated."""
+    return make_case(PLATE, **changes)
 
 
 # --------------------------------------------------------------------------- the law per unit c
