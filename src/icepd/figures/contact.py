@@ -15,6 +15,7 @@ import numpy as np
 from icepd.output.run_dir import load_snapshots
 
 OUTLINE = {"color": "#4cc9f0", "lw": 1.6}
+Q_COLOR = "#e76f51"  # a structure's displacement q
 
 
 def indenters_from_toml(case_toml: str) -> tuple:
@@ -31,26 +32,54 @@ def indenters_from_toml(case_toml: str) -> tuple:
     )
 
 
-def draw_indenters(ax, indenters, t: float = 0.0, scale: float = 1e3, label: bool = False) -> None:
-    """Outlines of ``indenters`` at time ``t`` (s), filled grey, in mm (``scale``)."""
+def body_offsets(indenters, history: dict | None, t: float) -> np.ndarray:
+    """(n, 2) displacement (m) of each body at time ``t`` (s) beyond its prescribed motion.
+
+    A body on a compliant structure is at its base plus q(t) e (e: its
+    ``direction``); q (m) is the history's ``indenter_<i>_structure_displacement``
+    interpolated linearly to ``t`` (the history's rows are every ``history_every``
+    steps, the snapshots' times need not be among them).  Without a history
+    (the set-up at t = 0) q is the structure's initial q0.  Rigid bodies: 0.
+    """
+    out = np.zeros((len(indenters), 2))
+    for i, ind in enumerate(indenters):
+        if ind.structure is None:
+            continue
+        key = f"indenter_{i}_structure_displacement"
+        if history is not None and key in history and len(history[key]):
+            q = float(np.interp(t, np.asarray(history["time"]), np.asarray(history[key])))
+        else:
+            q = ind.structure.q0
+        out[i] = q * np.asarray(ind.direction, dtype=float)
+    return out
+
+
+def draw_indenters(ax, indenters, t: float = 0.0, scale: float = 1e3, label: bool = False, history=None) -> list:
+    """Outlines of ``indenters`` where they are at time ``t`` (s), filled grey, in mm (``scale``):
+    the prescribed motion plus, for compliant structures, q(t) from ``history``
+    (:func:`body_offsets`).  Returns the patches, one per body (vertices (K, 2) in mm)."""
     from matplotlib.patches import Polygon as PolygonPatch
 
-    for i, ind in enumerate(indenters):
-        xy = ind.outline(t) * scale
-        ax.add_patch(
-            PolygonPatch(
-                xy,
-                closed=True,
-                facecolor="#9aa5b1",
-                edgecolor=OUTLINE["color"],
-                lw=OUTLINE["lw"],
-                alpha=0.9,
-                zorder=5,
-                label="indenter" if (label and i == 0) else None,
+    patches = []
+    for i, (ind, offset) in enumerate(zip(indenters, body_offsets(indenters, history, t))):
+        xy = (ind.outline(t) + offset) * scale
+        patches.append(
+            ax.add_patch(
+                PolygonPatch(
+                    xy,
+                    closed=True,
+                    facecolor="#9aa5b1",
+                    edgecolor=OUTLINE["color"],
+                    lw=OUTLINE["lw"],
+                    alpha=0.9,
+                    zorder=5,
+                    label="indenter" if (label and i == 0) else None,
+                )
             )
         )
         ax.update_datalim(xy)
     ax.autoscale_view()
+    return patches
 
 
 def draw_damage_current(ax, x, u, damage, real, dx: float, title: str = "", scale: float = 1e3):
@@ -138,8 +167,8 @@ def plot_contact_history(data: dict, path: Path, times: list[float] | None = Non
                 dx,
                 title=f"damage at t = {snaps[j]['time'] * 1e3:.3g} ms",
             )
-            draw_indenters(mx, inds, snaps[j]["time"])
-            _frame(mx, data["x"][real], inds, snaps[j]["time"], dx)
+            draw_indenters(mx, inds, snaps[j]["time"], history=hist)
+            _frame(mx, data["x"][real], inds, snaps[j]["time"], dx, history=hist)
             if k == 0:
                 mx.set_ylabel("y (mm)")
         fig.colorbar(art, ax=maps, shrink=0.8, label="damage φ")
@@ -150,17 +179,19 @@ def plot_contact_history(data: dict, path: Path, times: list[float] | None = Non
     return path
 
 
-def _draw_structures(ax, hist: dict, n: int) -> None:
-    """Compliant structures: their displacement q (mm, along the body's direction) on a second axis."""
+def _draw_structures(ax, hist: dict, n: int):
+    """Compliant structures: their displacement q (mm, along the body's direction) on a second
+    axis; returns that axis (None without a structure)."""
     keys = [f"indenter_{i}_structure_displacement" for i in range(n) if f"indenter_{i}_structure_displacement" in hist]
     if not keys:
-        return
+        return None
     qx = ax.twinx()
     for key in keys:
         i = key.split("_")[1]
-        qx.plot(hist["time"] * 1e3, np.asarray(hist[key]) * 1e3, color="#e76f51", lw=1.0, label=f"structure {i}: q")
-    qx.set_ylabel("structure displacement q (mm)", color="#e76f51")
+        qx.plot(hist["time"] * 1e3, np.asarray(hist[key]) * 1e3, color=Q_COLOR, lw=1.0, label=f"structure {i}: q")
+    qx.set_ylabel("structure displacement q (mm)", color=Q_COLOR)
     qx.legend(fontsize=8, loc="lower right")
+    return qx
 
 
 def _grid_spacing(x: np.ndarray) -> float:
@@ -168,9 +199,10 @@ def _grid_spacing(x: np.ndarray) -> float:
     return float(np.min(np.diff(xs))) if len(xs) > 1 else 1.0
 
 
-def _frame(ax, x_real, inds, t, dx, scale=1e3, margin=2.0):
-    """Axes limits: the plate and the indenters at time ``t``, with a margin of ``margin`` dx."""
-    boxes = [ind.bounds(t) for ind in inds]
+def _frame(ax, x_real, inds, t, dx, scale=1e3, margin=2.0, history=None):
+    """Axes limits: the plate and the indenters at time ``t`` (``history``: :func:`body_offsets`),
+    with a margin of ``margin`` dx."""
+    boxes = [np.add(ind.bounds(t), (o[0], o[0], o[1], o[1])) for ind, o in zip(inds, body_offsets(inds, history, t))]
     xmin = min([x_real[:, 0].min()] + [b[0] for b in boxes]) - margin * dx
     xmax = max([x_real[:, 0].max()] + [b[1] for b in boxes]) + margin * dx
     ymin = min([x_real[:, 1].min()] + [b[2] for b in boxes]) - margin * dx

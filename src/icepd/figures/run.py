@@ -41,10 +41,11 @@ def plot_arrays(data: dict, out: Path, lx: float, ly: float, title: str = "") ->
     fig, ax = _run_figure(plt, 1, (6, 5.2), left=0.1, right=0.98, bottom=0.1, top=0.92)
     draw_field(ax, x, gi, data["damage"], "damage φ", cmap="inferno", vmin=0.0, vmax=1.0)
     draw_segments(ax, boundary_segments_from(data, lx, ly), color="cyan", lw=0.5)
-    if data.get("indenters"):  # rigid bodies where they are at the end of the run
+    if data.get("indenters"):  # the bodies where they are at the end of the run
         from icepd.figures.contact import draw_indenters
 
-        draw_indenters(ax, data["indenters"], float(data["history"]["time"][-1]))
+        hist = data["history"]
+        draw_indenters(ax, data["indenters"], float(hist["time"][-1]), history=hist)
     ax.set_title(f"damage φ {title}")
     paths.append(out / "damage.png")
     fig.savefig(paths[-1], dpi=150)
@@ -147,10 +148,11 @@ def damage_montage(runs: list[dict], rows: list, cols: list, row_label: str, col
             interpolation="nearest",
         )
         draw_segments(ax, boundary_segments_from(data, lx, ly), color="cyan", lw=0.3)
-        if "indenter" in case:  # rigid bodies where they are at the end of the run
+        if "indenter" in case:  # the bodies where they are at the end of the run
             from icepd.figures.contact import draw_indenters, indenters_from_toml
 
-            draw_indenters(ax, indenters_from_toml(data["case_toml"]), float(data["history"]["time"][-1]))
+            hist = data["history"]
+            draw_indenters(ax, indenters_from_toml(data["case_toml"]), float(hist["time"][-1]), history=hist)
         ax.set_xlim(0, lx * 1e3)
         ax.set_ylim(0, ly * 1e3)
     for r, value in enumerate(rows):
@@ -279,7 +281,7 @@ def plot_setup(model, path: Path) -> Path:
     if model.case.precrack:
         handles.append(Patch(color="m", label="pre-crack"))
     handles += draw_shapes(ax, model)
-    if model.contact is not None:  # the rigid indenters at t = 0
+    if model.contact is not None:  # the indenters at t = 0 (a structure at its q0)
         from icepd.figures.contact import OUTLINE, draw_indenters
 
         draw_indenters(ax, model.contact.indenters, 0.0)
