@@ -156,6 +156,26 @@ def test_load_panel_marks_the_frame_time(compliant_run, tmp_path):
     assert main(["animate", str(out), "--frame", str(png), "--frame-index", "-11"]) == 2
 
 
+def test_around_shows_the_ice_near_the_indenters(compliant_run):
+    """``--around 0.005``: the view ends 5 mm in front of the face (at x = q); the other sides stay at
+    the plate's (a quarter of its size past it); only the nodes in view (and dx beyond) are drawn."""
+    out, res = compliant_run
+    hist = _history(res)
+    frames = RunFrames(out, around=0.005)
+    try:
+        frames.draw(-1)
+        q = hist["indenter_0_structure_displacement"][-1]
+        assert frames.ax.get_xlim() == pytest.approx((-9.25, (q + 0.005) * 1e3), abs=1e-9)
+        assert frames.ax.get_ylim() == pytest.approx((-4.25, 24.25), abs=1e-9)
+        (dots,) = frames.ax.collections
+        x = frames.x[:, 0] + frames.snapshots[-1]["u"][:, 0]
+        assert len(dots.get_offsets()) == np.count_nonzero(x < q + 0.006) < 200
+    finally:
+        frames.close()
+    with pytest.raises(AnimateError, match="--around -1.0: give a distance > 0"):
+        RunFrames(out, around=-1.0)
+
+
 def test_run_without_indenters_has_one_panel(tmp_path):
     """No indenter: the damage map alone (and its colour bar), as before."""
     data = {
@@ -175,3 +195,5 @@ def test_run_without_indenters_has_one_panel(tmp_path):
         assert len(frames.fig.axes) == 2  # the map and its colour bar
     finally:
         frames.close()
+    with pytest.raises(AnimateError, match="for a run with indenters .* has none"):
+        RunFrames(out, around=0.01)

@@ -67,6 +67,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--fps", type=int, default=8, help="frames per second (default 8)")
     p.add_argument("--frame", metavar="PNG", help="also write one frame (the last, or --frame-index) as a PNG")
     p.add_argument("--frame-index", type=int, default=-1, help="snapshot index of --frame (default -1: the last)")
+    p.add_argument("--around", type=float, metavar="M", help="show only the ice within M metres of the indenters")
 
     p = sub.add_parser("validate", help="peridynamics (ADR) against FEM on the same case")
     _case_args(p)
@@ -225,6 +226,7 @@ def cmd_animate(args) -> int:
             fps=max(1, args.fps),
             frame_png=Path(args.frame) if args.frame else None,
             frame=args.frame_index,
+            around=args.around,
         )
     except AnimateError as exc:
         print(f"error: {exc}", file=sys.stderr)

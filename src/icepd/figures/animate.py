@@ -33,10 +33,11 @@ class RunFrames:
         snapshots: the run's snapshots (``time`` s, ``u`` (N, 2) m, ``damage`` (N,))
         ax: the damage map (x, y in mm)
         load_ax: the load panel (time ms, load kN); None for a run without indenters
+        around: the map shows the ice within this distance (m) of the indenters; None: all of it
         q_ax: its twin axis of structure displacement q (mm); None without a structure
     """
 
-    def __init__(self, run_dir: Path):
+    def __init__(self, run_dir: Path, around: float | None = None):
         import tomllib
 
         from icepd.figures.contact import _draw_structures, _grid_spacing, indenters_from_toml
@@ -57,6 +58,12 @@ class RunFrames:
         self.indenters = indenters_from_toml(data["case_toml"])
         self.history = data["history"]
         self.real = data["region"] == 0
+        if around is not None and not (around > 0 and self.indenters):
+            raise AnimateError(
+                f"--around {around}: give a distance > 0 (m) from the indenters, for a run with indenters"
+                + ("" if self.indenters else f" ({run_dir} has none)")
+            )
+        self.around = around
         self.x, self.dx = data["x"], _grid_spacing(data["x"])
         self._plt = _plt()
         n_loads = sum(f"indenter_{i}_load" in self.history for i in range(len(self.indenters)))
@@ -112,16 +119,23 @@ class RunFrames:
 
     def draw(self, j: int) -> list:
         """Draw snapshot ``j`` (negative: from the end); returns the indenter patches (vertices in mm)."""
-        from icepd.figures.contact import _frame, draw_damage_current, draw_indenters
+        from icepd.figures.contact import draw_damage_current, draw_indenters, frame_limits
 
         s = self.snapshots[j]
         ax, t = self.ax, s["time"]
         ax.clear()
+        lim = frame_limits(self.x[self.real], self.indenters, t, self.dx, history=self.history, around=self.around)
+        shown = self.real
+        if self.around is not None:  # the nodes in view only: squares sized for the view
+            pos, d = self.x + s["u"], self.dx
+            shown = shown & (pos[:, 0] > lim[0] - d) & (pos[:, 0] < lim[1] + d)
+            shown &= (pos[:, 1] > lim[2] - d) & (pos[:, 1] < lim[3] + d)
         draw_damage_current(
-            ax, self.x, s["u"], s["damage"], self.real, self.dx, title=f"{self.name}: damage at t = {t * 1e3:.4g} ms"
+            ax, self.x, s["u"], s["damage"], shown, self.dx, title=f"{self.name}: damage at t = {t * 1e3:.4g} ms"
         )
         patches = draw_indenters(ax, self.indenters, t, history=self.history)
-        _frame(ax, self.x[self.real], self.indenters, t, self.dx, history=self.history)
+        ax.set_xlim(lim[0] * 1e3, lim[1] * 1e3)
+        ax.set_ylim(lim[2] * 1e3, lim[3] * 1e3)
         ax.set_ylabel("y (mm)")
         if self.load_ax is not None:
             self._mark(t)
@@ -156,13 +170,19 @@ class RunFrames:
 
 
 def animate_run(
-    run_dir: Path, out: Path | None = None, fps: int = 8, frame_png: Path | None = None, frame: int = -1
+    run_dir: Path,
+    out: Path | None = None,
+    fps: int = 8,
+    frame_png: Path | None = None,
+    frame: int = -1,
+    around: float | None = None,
 ) -> Path:
     """Write ``out`` (default ``RUN_DIR/damage.gif``); with ``frame_png`` also one frame
-    (index ``frame`` of the snapshots) as a PNG.  Returns the GIF path."""
+    (index ``frame`` of the snapshots) as a PNG; ``around`` (m): show only the ice within
+    that distance of the indenters.  Returns the GIF path."""
     from matplotlib.animation import PillowWriter
 
-    frames = RunFrames(run_dir)
+    frames = RunFrames(run_dir, around)
     n = len(frames.snapshots)
     if frame_png is not None and not -n <= frame < n:
         frames.close()

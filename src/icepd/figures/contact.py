@@ -199,9 +199,10 @@ def _grid_spacing(x: np.ndarray) -> float:
     return float(np.min(np.diff(xs))) if len(xs) > 1 else 1.0
 
 
-def _frame(ax, x_real, inds, t, dx, scale=1e3, margin=2.0, history=None):
-    """Axes limits: the plate and the indenters at time ``t`` (``history``: :func:`body_offsets`),
-    with a margin of ``margin`` dx."""
+def frame_limits(x_real, inds, t, dx, margin=2.0, history=None, around=None) -> tuple[float, float, float, float]:
+    """(xmin, xmax, ymin, ymax) (m) of a map at time ``t`` (s): the plate (``x_real`` (N, 2) m)
+    and the indenters where they are (``history``: :func:`body_offsets`), with a margin of
+    ``margin`` dx; with ``around`` (m), only the ice within that distance of the indenters' boxes."""
     boxes = [np.add(ind.bounds(t), (o[0], o[0], o[1], o[1])) for ind, o in zip(inds, body_offsets(inds, history, t))]
     xmin = min([x_real[:, 0].min()] + [b[0] for b in boxes]) - margin * dx
     xmax = max([x_real[:, 0].max()] + [b[1] for b in boxes]) + margin * dx
@@ -210,8 +211,19 @@ def _frame(ax, x_real, inds, t, dx, scale=1e3, margin=2.0, history=None):
     # keep the plate in view when a body is much larger than it (a wide flat punch)
     px0, px1 = x_real[:, 0].min() - 0.25 * np.ptp(x_real[:, 0]), x_real[:, 0].max() + 0.25 * np.ptp(x_real[:, 0])
     py0, py1 = x_real[:, 1].min() - 0.25 * np.ptp(x_real[:, 1]), x_real[:, 1].max() + 0.25 * np.ptp(x_real[:, 1])
-    ax.set_xlim(max(xmin, px0) * scale, min(xmax, px1) * scale)
-    ax.set_ylim(max(ymin, py0) * scale, min(ymax, py1) * scale)
+    lim = [max(xmin, px0), min(xmax, px1), max(ymin, py0), min(ymax, py1)]
+    if around is not None and boxes:
+        b = np.array(boxes)
+        near = (b[:, 0].min() - around, b[:, 1].max() + around, b[:, 2].min() - around, b[:, 3].max() + around)
+        lim = [max(lim[0], near[0]), min(lim[1], near[1]), max(lim[2], near[2]), min(lim[3], near[3])]
+    return tuple(float(v) for v in lim)
+
+
+def _frame(ax, x_real, inds, t, dx, scale=1e3, margin=2.0, history=None):
+    """Axes limits (mm with ``scale``) of :func:`frame_limits`."""
+    xmin, xmax, ymin, ymax = frame_limits(x_real, inds, t, dx, margin, history)
+    ax.set_xlim(xmin * scale, xmax * scale)
+    ax.set_ylim(ymin * scale, ymax * scale)
 
 
 def contact_figures(data: dict, out: Path) -> list[Path]:
