@@ -70,13 +70,19 @@ class RunFrames:
         self.fig = self._plt.figure(figsize=(10.5 if n_loads else 6, 4.6))
         self.load_ax = self.q_ax = None
         if n_loads:
+            q_room = any(k.endswith("_structure_displacement") for k in self.history)  # the twin axis's label
             gs = self.fig.add_gridspec(
-                1, 2, width_ratios=[1.15, 1.0], left=0.07, right=0.92, bottom=0.12, top=0.9, wspace=0.3
+                1, 2, width_ratios=[1.15, 1.0], left=0.07, right=0.92 if q_room else 0.98, bottom=0.12, top=0.9
             )
             self.ax, self.load_ax = self.fig.add_subplot(gs[0]), self.fig.add_subplot(gs[1])
             self._load_panel(n_loads)
             self.q_ax = _draw_structures(self.load_ax, self.history, len(self.indenters))
             self._q_markers = self._q_panel()
+            if self.q_ax is not None:  # one legend, on the twin axis (drawn above the loads)
+                self.q_ax.get_legend().remove()
+                self.load_ax.get_legend().remove()
+                handles = [h for a in (self.load_ax, self.q_ax) for h in a.get_legend_handles_labels()[0]]
+                self.q_ax.legend(handles=handles, fontsize=8, loc="upper right")
         else:
             self.ax = self.fig.add_subplot(111)
         self._colorbar()
@@ -96,7 +102,7 @@ class RunFrames:
             load = np.asarray(self.history[f"indenter_{i}_load"]) / 1e3
             lx.plot(t, load, color="0.8", lw=0.8)
             (shown,) = lx.plot([], [], color=f"C{i}", lw=1.0, label=f"indenter {i}: load")
-            (mark,) = lx.plot([], [], "o", color=f"C{i}", mec="k", ms=6, zorder=6)
+            (mark,) = lx.plot([], [], "o", color=f"C{i}", mec="k", ms=6, zorder=6, clip_on=False)
             self._loads.append((load, shown, mark))
         self._now = lx.axvline(t[0], color="k", lw=0.8, ls="--")
         lx.set_xlim(t[0], t[-1])
@@ -113,7 +119,7 @@ class RunFrames:
         out = []
         for i in range(len(self.indenters)):
             if f"indenter_{i}_structure_displacement" in self.history:
-                (mark,) = self.q_ax.plot([], [], "D", color=Q_COLOR, mec="k", ms=5, zorder=6)
+                (mark,) = self.q_ax.plot([], [], "D", color=Q_COLOR, mec="k", ms=5, zorder=6, clip_on=False)
                 out.append((i, mark))
         return out
 
