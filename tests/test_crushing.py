@@ -250,7 +250,8 @@ def test_crushed_bond_is_elastic_perfectly_plastic_without_tension():
     code0 = model.bonds.code.copy()
     _, crushed_energy, crushed = field.evaluate(uniaxial_strain(model, -1.002 * FC / E))
     assert crushed > 0
-    assert np.array_equal(model.bonds.code, code0)  # crushed, not broken
+    twin = model.bonds.classes  # crushed, not broken: both copies get their class's twin code
+    assert np.array_equal(model.bonds.code, np.where(model.bonds.plastic < 0, code0 + twin, code0))
     hit = model.bonds.plastic[half] < 0
     assert int(hit.sum()) == crushed
     assert damage(model.lattice, model.bonds).max() > 0.0

@@ -79,7 +79,7 @@ def bond_classes(model: Model) -> list[dict]:
             "s0": float(b.s0_table[i]),
             "bonds": int(counts[i]),
         }
-        for i in range(1, len(b.c_table))
+        for i in range(1, b.classes)  # without the crushed twins (BondSet.crush_instead)
     ]
 
 

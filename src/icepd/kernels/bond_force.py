@@ -58,7 +58,10 @@ Both inner loops are written for the LLVM loop vectoriser: contiguous
 of arguments inside the parallel loop (so numba can mark arguments
 ``noalias``), branch-free selects for breaking, and the rare code update in a
 separate scalar pass run only for (row, offset) segments where a bond broke
-(recomputing the bitwise same stretch).  No ``fastmath``: results agree with
+(recomputing the bitwise same stretch); likewise crushed bonds (twin codes,
+:func:`_twins`) in a scalar pass only for the segments that hold them, since
+their plastic stretch read in the vectorised loop cost it its vectorisation
+(docs/crushing.md).  No ``fastmath``: results agree with
 :mod:`icepd.kernels.reference` to round-off.
 """
 
@@ -138,12 +141,14 @@ def _breaks(s, s0_table, cd, k, iy, ix):
     ``s < sc_table[cd]`` (``sc`` < 0, -inf where a class never fails;
     ``material.compressive_strength``); or ``(s0_table, sc_table, sr_table,
     plastic)``: a bond that fails in compression is crushed, not broken
-    (:func:`_crushed`), and a crushed bond (``plastic < 0``) fails no more."""
+    (:func:`_fail`), and a crushed bond fails no more (its twin code, :func:`_twins`, has
+    ``s0 = inf``, ``sc = -inf``: the rule reads no plastic stretch)."""
     raise NotImplementedError("compiled-only helper")
 
 
 def _crushed(s, s0_table, cd, k, iy, ix):
-    """(force factor, energy factor) of bond (k, iy, ix) for crushed ice (compiled only).
+    """(force factor, energy factor) of bond (k, iy, ix) for crushed ice (compiled only; only
+    :func:`_crushed_row` calls it, for the bonds with a twin code).
 
     1, 1 unless ``s0_table`` is the 4-tuple of :func:`_breaks` and the bond is
     crushed (its plastic stretch ``p = plastic[k, iy, ix] < 0``): then it is
@@ -181,9 +186,17 @@ def _break_energy(qe, c, s, soft, cd, k, iy, ix):
 def _fail(code, s0_table, s, qc, cd, k, iy, ix, kk, jy, jx):
     """A bond pair (k, iy, ix) / (kk, jy, jx) that passed a limit at stretch ``s`` (compiled only):
     broken (both codes 0; returns 0), or, with the crushing 4-tuple of :func:`_breaks` and
-    ``s < 0``, crushed: the code stays, the plastic stretch ``s + sr`` goes to both copies (the
-    half-stencil copy's evolves, the other keeps the value at crushing, for the plastic work),
-    and it returns the energy ``qc sr^2`` (``qc = qe c``) the crushed bond still holds."""
+    ``s < 0``, crushed: both copies get the twin code ``cd + n`` (:func:`_twins`), the plastic
+    stretch ``s + sr`` goes to both copies (the half-stencil copy's evolves, the other keeps the
+    value at crushing, for the plastic work), and it returns the energy ``qc sr^2`` (``qc = qe
+    c``) the crushed bond still holds."""
+    raise NotImplementedError("compiled-only helper")
+
+
+def _twins(s0_table):
+    """The first crushed twin code ``n`` (compiled only): half the length of the crushing 4-tuple's
+    tables (:meth:`icepd.model.bonds.BondSet.crush_instead`: class ``cd``'s crushed bonds have
+    code ``cd + n``); without crushing a code no bond has (the test folds away)."""
     raise NotImplementedError("compiled-only helper")
 
 
@@ -235,19 +248,26 @@ def _tally_total_impl(zero, flag, iy, n):
 def _breaks_impl(s, s0_table, cd, k, iy, ix):
     if isinstance(s0_table, types.NoneType):
         return lambda s, s0_table, cd, k, iy, ix: False
-    if isinstance(s0_table, types.BaseTuple) and len(s0_table) == 4:  # crushing: a crushed bond stays
-        return lambda s, s0_table, cd, k, iy, ix: ((s > s0_table[0][cd]) | (s < s0_table[1][cd])) & (
-            s0_table[3][k, iy, ix] >= 0.0
-        )
-    if isinstance(s0_table, types.BaseTuple):  # (tension, compression) limits
+    if isinstance(s0_table, types.BaseTuple):  # (tension, compression) limits; crushed twins: inf, -inf
         return lambda s, s0_table, cd, k, iy, ix: (s > s0_table[0][cd]) | (s < s0_table[1][cd])
     return lambda s, s0_table, cd, k, iy, ix: s > s0_table[cd]
+
+
+def _crushing(s0_table):
+    return isinstance(s0_table, types.BaseTuple) and len(s0_table) == 4
+
+
+@overload(_twins)
+def _twins_impl(s0_table):
+    if _crushing(s0_table):
+        return lambda s0_table: s0_table[0].shape[0] >> 1
+    return lambda s0_table: 1 << 30
 
 
 @overload(_crushed)
 def _crushed_impl(s, s0_table, cd, k, iy, ix):
     one = np.float32(1.0) if _is_single(s) else 1.0
-    if not (isinstance(s0_table, types.BaseTuple) and len(s0_table) == 4):
+    if not _crushing(s0_table):
         return lambda s, s0_table, cd, k, iy, ix: (one, one)
 
     def crushed(s, s0_table, cd, k, iy, ix):
@@ -324,13 +344,16 @@ def _break_energy_impl(qe, c, s, soft, cd, k, iy, ix):
 
 @overload(_fail)
 def _fail_impl(code, s0_table, s, qc, cd, k, iy, ix, kk, jy, jx):
-    if isinstance(s0_table, types.BaseTuple) and len(s0_table) == 4:
+    if _crushing(s0_table):
 
         def fail_or_crush(code, s0_table, s, qc, cd, k, iy, ix, kk, jy, jx):
             if s < 0.0:
                 sr = s0_table[2][cd]
                 s0_table[3][k, iy, ix] = s + sr
                 s0_table[3][kk, jy, jx] = s + sr
+                twin = cd + _twins(s0_table)
+                code[k, iy, ix] = twin
+                code[kk, jy, jx] = twin
                 return float(qc * sr * sr)
             code[k, iy, ix] = 0
             code[kk, jy, jx] = 0
@@ -435,6 +458,9 @@ def _pair_row(iy, k, bond, ux, uy, code, c_table, s0_table, soft, off_di, off_dj
 
     Adds the pair force to both ends, the pair energy to ``escr[iy]``;
     returns the number of pairs stretched past s0 (their force is left out).
+    Crushed bonds (twin codes, ``c = 0`` in ``c_table``: nothing in the vectorised loop but
+    their count) get their force from :func:`_crushed_row`, before the same-row scatter, so
+    every force and energy sum sees its terms in the same order as without the split.
     """
     jy = iy + off_dj[k]
     if jy >= ux.shape[0]:
@@ -443,37 +469,45 @@ def _pair_row(iy, k, bond, ux, uy, code, c_table, s0_table, soft, off_di, off_dj
     oc = _offset_constants(k, xi_x, xi_y, xi_len, weight_volume)
     qe = _typed(oc[5], 0.5) * oc[2] * oc[5]  # both ends: 2 x 1/4 c s^2 |xi| w
     zero = c_table[0]  # code 0 is "no bond": c = 0 in the kernel's precision
+    twins = _twins(s0_table)
     cnt = 0
+    crushed = 0
     if jy > iy:  # other end in a later row: add to both rows in one pass
         for t in range(n):
             cd = code[k, iy, ix0 + t]
             c = c_table[cd]
             s, g, dir_x, dir_y = _eval_bond(bond, c, oc, ux, uy, iy, ix0 + t, jy, jx0 + t)
             fac = _softening(s, soft, cd, k, iy, ix0 + t)
-            cf, ce = _crushed(s, s0_table, cd, k, iy, ix0 + t)
             brk = _breaks(s, s0_table, cd, k, iy, ix0 + t)
             cnt += _tally(zero, brk, flag, iy, t)
-            g = zero if brk else g * fac * cf
+            crushed += 1 if cd >= twins else 0
+            g = zero if brk else g * fac
             fx[iy, ix0 + t] += g * dir_x
             fy[iy, ix0 + t] += g * dir_y
             fx[jy, jx0 + t] -= g * dir_x
             fy[jy, jx0 + t] -= g * dir_y
             if want_energy:
-                escr[iy, ix0 + t] += zero if brk else qe * c * s * s * fac * ce
+                escr[iy, ix0 + t] += zero if brk else qe * c * s * s * fac
+        if crushed > 0:
+            _crushed_row(iy, k, jy, ix0, jx0, n, bond, ux, uy, code, c_table, s0_table, soft, oc, qe, want_energy, fx,
+                         fy, escr, tx, ty, False)
     else:  # same row, other end di = 1..3 columns on: via a scratch row (no loop-carried dependence)
         for t in range(n):
             cd = code[k, iy, ix0 + t]
             c = c_table[cd]
             s, g, dir_x, dir_y = _eval_bond(bond, c, oc, ux, uy, iy, ix0 + t, jy, jx0 + t)
             fac = _softening(s, soft, cd, k, iy, ix0 + t)
-            cf, ce = _crushed(s, s0_table, cd, k, iy, ix0 + t)
             brk = _breaks(s, s0_table, cd, k, iy, ix0 + t)
             cnt += _tally(zero, brk, flag, iy, t)
-            g = zero if brk else g * fac * cf
+            crushed += 1 if cd >= twins else 0
+            g = zero if brk else g * fac
             tx[iy, t] = g * dir_x
             ty[iy, t] = g * dir_y
             if want_energy:
-                escr[iy, ix0 + t] += zero if brk else qe * c * s * s * fac * ce
+                escr[iy, ix0 + t] += zero if brk else qe * c * s * s * fac
+        if crushed > 0:
+            _crushed_row(iy, k, jy, ix0, jx0, n, bond, ux, uy, code, c_table, s0_table, soft, oc, qe, want_energy, fx,
+                         fy, escr, tx, ty, True)
         for t in range(n):
             fx[iy, ix0 + t] += tx[iy, t]
             fy[iy, ix0 + t] += ty[iy, t]
@@ -481,6 +515,35 @@ def _pair_row(iy, k, bond, ux, uy, code, c_table, s0_table, soft, off_di, off_dj
             fx[iy, jx0 + t] -= tx[iy, t]
             fy[iy, jx0 + t] -= ty[iy, t]
     return cnt + _tally_total(zero, flag, iy, n)
+
+
+@njit(inline="always", boundscheck=False)
+def _crushed_row(iy, k, jy, ix0, jx0, n, bond, ux, uy, code, c_table, s0_table, soft, oc, qe, want_energy, fx, fy,
+                 escr, tx, ty, same_row):
+    """The crushed bonds of (row iy, offset k) (twin codes ``cd >= m``, :func:`_twins`): the force
+    of :func:`_crushed` on the stretch :func:`_pair_row` computed, bit for bit, with ``c`` of their
+    class ``cd - m``, added to both ends (``same_row``: into the scratch row ``tx, ty``), and their
+    energy to ``escr``.  A scalar pass, run only for the segments that hold crushed bonds."""
+    twins = _twins(s0_table)
+    for t in range(n):
+        cd = code[k, iy, ix0 + t]
+        if cd < twins:
+            continue
+        c = c_table[cd - twins]
+        s, g, dir_x, dir_y = _eval_bond(bond, c, oc, ux, uy, iy, ix0 + t, jy, jx0 + t)
+        fac = _softening(s, soft, cd, k, iy, ix0 + t)
+        cf, ce = _crushed(s, s0_table, cd, k, iy, ix0 + t)
+        g = g * fac * cf
+        if same_row:
+            tx[iy, t] = g * dir_x
+            ty[iy, t] = g * dir_y
+        else:
+            fx[iy, ix0 + t] += g * dir_x
+            fy[iy, ix0 + t] += g * dir_y
+            fx[jy, jx0 + t] -= g * dir_x
+            fy[jy, jx0 + t] -= g * dir_y
+        if want_energy:
+            escr[iy, ix0 + t] += qe * c * s * s * fac * ce
 
 
 @njit(inline="always", boundscheck=False)
@@ -597,7 +660,13 @@ def pair_forces(ux, uy, code, c_table, s0_table, soft, off_di, off_dj, xi_x, xi_
             separate compiled loop without the test, for static solves); with
             softening bonds, the stretch at which a bond is spent and breaks;
             or the pair ``(s0_table, sc_table)``: bonds also break at ``s <
-            sc_table[cd]`` (compressive failure, a compiled loop of its own)
+            sc_table[cd]`` (compressive failure, a compiled loop of its own);
+            or ``(s0_table, sc_table, sr_table, plastic)`` (crushed bonds,
+            :func:`_crushed`): every table then has ``2 n`` rows, the twin
+            ``cd + n`` of class ``cd`` the code of its crushed bonds, with
+            ``c_table = 0``, ``s0 = inf``, ``sc = -inf`` on the twins (the
+            vectorised loop leaves them out; :func:`_crushed_row` takes ``c``
+            of the class); ``plastic`` (K, NY, NX) float64, updated in place
         soft: None (brittle bonds), or ``(a1, b1, a2, b2, work, stretch_max)``
             for softening bonds (:func:`_softening`; (C,) float64 tables and
             the (K, NY, NX) float64 largest stretch of each bond, updated in

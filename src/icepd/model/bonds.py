@@ -57,7 +57,8 @@ class BondSet:
         residual_table, plastic: with ``material.crushed_strength``, (C,) the
             stretch of a crushed bond's residual strength and (K, NY, NX) float64
             each bond's plastic stretch (< 0: crushed; the half-stencil copy's is
-            the state, the other copy keeps the value at crushing); else None
+            the state, the other copy keeps the value at crushing); else None.  A
+            crushed bond has its class's twin code (:meth:`crush_instead`)
     """
 
     code: np.ndarray
@@ -76,9 +77,30 @@ class BondSet:
     def crush_instead(self, residual: float) -> None:
         """Bonds that fail in compression are crushed, not broken: no tension, compression up to
         the stretch ``-residual`` (> 0 given), elastic-perfectly plastic (the kernel's
-        ``_crushed``).  Allocates :attr:`plastic` (zeros) and :attr:`residual_table`."""
+        ``_crushed``).  Allocates :attr:`plastic` (zeros) and :attr:`residual_table`.
+
+        Every class ``cd`` of the ``n`` gets a twin ``cd + n``, the code of its crushed bonds
+        (the force kernel reads a bond's plastic stretch only for twin codes): the class tables
+        (``c_table``, ``s0_table``, ``kind_table``, ``compress_table``) double, the twin rows
+        copies of their class's, so a table looked up by a crushed bond's code gives its class's
+        values; ``code`` becomes uint16 where uint8 no longer holds ``2 n`` codes."""
+        n = len(self.c_table)
+        if 2 * n > MAX_CLASSES:
+            raise ValueError(f"crushed bonds need twice the {n} bond classes in {MAX_CLASSES} codes")
+        self.c_table, self.s0_table, self.kind_table = (
+            np.tile(t, 2) for t in (self.c_table, self.s0_table, self.kind_table)
+        )
+        if self.compress_table is not None:
+            self.compress_table = np.tile(self.compress_table, 2)
+        if 2 * n > np.iinfo(self.code.dtype).max + 1:
+            self.code = self.code.astype(np.uint16)
         self.residual_table = np.where(np.isfinite(self.s0_table), float(residual), np.inf)
         self.plastic = np.zeros(self.code.shape)
+
+    @property
+    def classes(self) -> int:
+        """Number of bond classes (code 0 included), without the crushed twins of :meth:`crush_instead`."""
+        return len(self.c_table) // 2 if self.plastic is not None else len(self.c_table)
 
     def crushed(self) -> np.ndarray:
         """(K, NY, NX) bool: the stored bonds that are crushed (both copies; none without crushing)."""
