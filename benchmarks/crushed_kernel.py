@@ -5,8 +5,9 @@ The driven sheet of ``cases/driven_sheet.toml`` (19,200 nodes) with the crushing
 a 50 mm flat face at 0.5 m/s, run for ``--ms`` milliseconds (default 4) so that the bonds at the
 face are crushed as in a crushing run; then the pair kernel (nonlinear kinematics, breaking, no
 energy, as the Verlet loop calls it between history rows) is timed at that state, best of
-``--repeats`` (default 5) rounds of ``--evals`` (default 100) evaluations, the variants in
-alternation within each round:
+``--repeats`` (default 5) processes of ``--rounds`` (default 10) rounds of ``--evals`` (default 20)
+evaluations, the variants in alternation within each round (short rounds, many of them: on a
+shared machine the best one is the least disturbed):
 
 - ``tension``: the tension-only rule (the bonds as if neither key were given);
 - ``compressive``: ``material.compressive_strength`` alone;
@@ -15,7 +16,7 @@ alternation within each round:
 Every variant starts each round from a copy of the state (codes, largest and plastic stretches),
 so what one variant breaks does not change the next one's work.  ``--against SRC`` (the ``src``
 folder of another checkout) also times that checkout's ``crushed`` kernel on the same saved
-state, in a subprocess per round alternating with this one's (each subprocess loads its kernels
+state, in a subprocess per repeat alternating with this one's (each subprocess loads its kernels
 from numba's cache, compiled in a first untimed call), and compares the fields of one evaluation
 bit for bit.  Prints a Markdown table (ms per evaluation, bond updates per second) and the
 share of crushed bonds; ``--json PATH`` writes the numbers.
@@ -171,7 +172,7 @@ def crushed_share(state: Path) -> tuple[int, int]:
 
 def child(args) -> None:
     out = measure(
-        Path(args.state), args.variants.split(","), args.repeats, args.evals, Path(args.dump) if args.dump else None
+        Path(args.state), args.variants.split(","), args.rounds, args.evals, Path(args.dump) if args.dump else None
     )
     print(json.dumps(out))
 
@@ -180,7 +181,8 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--ms", type=float, default=4.0, help="crushing run before the timing (ms)")
     p.add_argument("--repeats", type=int, default=5)
-    p.add_argument("--evals", type=int, default=100)
+    p.add_argument("--rounds", type=int, default=10)
+    p.add_argument("--evals", type=int, default=20)
     p.add_argument("--against", help="src folder of another checkout: time its crushed kernel too")
     p.add_argument("--state", help="saved state (.npz) to use or write")
     p.add_argument("--json", help="write the numbers here")
@@ -209,8 +211,8 @@ def main() -> None:
                 "--child",
                 "--state",
                 str(state),
-                "--repeats",
-                "1",
+                "--rounds",
+                str(args.rounds),
                 "--evals",
                 str(args.evals),
                 "--variants",

@@ -142,7 +142,8 @@ def _breaks(s, s0_table, cd, k, iy, ix):
     ``material.compressive_strength``); or ``(s0_table, sc_table, sr_table,
     plastic)``: a bond that fails in compression is crushed, not broken
     (:func:`_fail`), and a crushed bond fails no more (its twin code, :func:`_twins`, has
-    ``s0 = inf``, ``sc = -inf``: the rule reads no plastic stretch)."""
+    ``s0 = -inf``: the rule reads no plastic stretch; it is "broken" in the vectorised loop,
+    which so leaves it to :func:`_crushed_row`, and the break pass skips it)."""
     raise NotImplementedError("compiled-only helper")
 
 
@@ -248,7 +249,7 @@ def _tally_total_impl(zero, flag, iy, n):
 def _breaks_impl(s, s0_table, cd, k, iy, ix):
     if isinstance(s0_table, types.NoneType):
         return lambda s, s0_table, cd, k, iy, ix: False
-    if isinstance(s0_table, types.BaseTuple):  # (tension, compression) limits; crushed twins: inf, -inf
+    if isinstance(s0_table, types.BaseTuple):  # (tension, compression) limits; crushed twins: -inf, "broken"
         return lambda s, s0_table, cd, k, iy, ix: (s > s0_table[0][cd]) | (s < s0_table[1][cd])
     return lambda s, s0_table, cd, k, iy, ix: s > s0_table[cd]
 
@@ -257,11 +258,15 @@ def _crushing(s0_table):
     return isinstance(s0_table, types.BaseTuple) and len(s0_table) == 4
 
 
+#: :func:`_twins` without crushing: more codes than a uint16 holds, so no bond is a twin
+NO_TWINS = 1 << 30
+
+
 @overload(_twins)
 def _twins_impl(s0_table):
     if _crushing(s0_table):
         return lambda s0_table: s0_table[0].shape[0] >> 1
-    return lambda s0_table: 1 << 30
+    return lambda s0_table: NO_TWINS
 
 
 @overload(_crushed)
@@ -458,9 +463,9 @@ def _pair_row(iy, k, bond, ux, uy, code, c_table, s0_table, soft, off_di, off_dj
 
     Adds the pair force to both ends, the pair energy to ``escr[iy]``;
     returns the number of pairs stretched past s0 (their force is left out).
-    Crushed bonds (twin codes, ``c = 0`` in ``c_table``: nothing in the vectorised loop but
-    their count) get their force from :func:`_crushed_row`, before the same-row scatter, so
-    every force and energy sum sees its terms in the same order as without the split.
+    Crushed bonds (twin codes, ``s0 = -inf``: "broken" in the vectorised loop, so it carries
+    nothing for them) get their force from :func:`_crushed_row`, before the same-row scatter,
+    so every force and energy sum sees its terms in the same order as without the split.
     """
     jy = iy + off_dj[k]
     if jy >= ux.shape[0]:
@@ -471,7 +476,6 @@ def _pair_row(iy, k, bond, ux, uy, code, c_table, s0_table, soft, off_di, off_dj
     zero = c_table[0]  # code 0 is "no bond": c = 0 in the kernel's precision
     twins = _twins(s0_table)
     cnt = 0
-    crushed = 0
     if jy > iy:  # other end in a later row: add to both rows in one pass
         for t in range(n):
             cd = code[k, iy, ix0 + t]
@@ -480,7 +484,6 @@ def _pair_row(iy, k, bond, ux, uy, code, c_table, s0_table, soft, off_di, off_dj
             fac = _softening(s, soft, cd, k, iy, ix0 + t)
             brk = _breaks(s, s0_table, cd, k, iy, ix0 + t)
             cnt += _tally(zero, brk, flag, iy, t)
-            crushed += 1 if cd >= twins else 0
             g = zero if brk else g * fac
             fx[iy, ix0 + t] += g * dir_x
             fy[iy, ix0 + t] += g * dir_y
@@ -488,9 +491,10 @@ def _pair_row(iy, k, bond, ux, uy, code, c_table, s0_table, soft, off_di, off_dj
             fy[jy, jx0 + t] -= g * dir_y
             if want_energy:
                 escr[iy, ix0 + t] += zero if brk else qe * c * s * s * fac
-        if crushed > 0:
-            _crushed_row(iy, k, jy, ix0, jx0, n, bond, ux, uy, code, c_table, s0_table, soft, oc, qe, want_energy, fx,
-                         fy, escr, tx, ty, False)
+        cnt += _tally_total(zero, flag, iy, n)
+        if cnt > 0 and twins < NO_TWINS:
+            cnt -= _crushed_row(iy, k, jy, ix0, jx0, n, bond, ux, uy, code, c_table, s0_table, soft, oc, qe,
+                                want_energy, fx, fy, escr, tx, ty, False)
     else:  # same row, other end di = 1..3 columns on: via a scratch row (no loop-carried dependence)
         for t in range(n):
             cd = code[k, iy, ix0 + t]
@@ -499,37 +503,39 @@ def _pair_row(iy, k, bond, ux, uy, code, c_table, s0_table, soft, off_di, off_dj
             fac = _softening(s, soft, cd, k, iy, ix0 + t)
             brk = _breaks(s, s0_table, cd, k, iy, ix0 + t)
             cnt += _tally(zero, brk, flag, iy, t)
-            crushed += 1 if cd >= twins else 0
             g = zero if brk else g * fac
             tx[iy, t] = g * dir_x
             ty[iy, t] = g * dir_y
             if want_energy:
                 escr[iy, ix0 + t] += zero if brk else qe * c * s * s * fac
-        if crushed > 0:
-            _crushed_row(iy, k, jy, ix0, jx0, n, bond, ux, uy, code, c_table, s0_table, soft, oc, qe, want_energy, fx,
-                         fy, escr, tx, ty, True)
+        cnt += _tally_total(zero, flag, iy, n)
+        if cnt > 0 and twins < NO_TWINS:
+            cnt -= _crushed_row(iy, k, jy, ix0, jx0, n, bond, ux, uy, code, c_table, s0_table, soft, oc, qe,
+                                want_energy, fx, fy, escr, tx, ty, True)
         for t in range(n):
             fx[iy, ix0 + t] += tx[iy, t]
             fy[iy, ix0 + t] += ty[iy, t]
         for t in range(n):
             fx[iy, jx0 + t] -= tx[iy, t]
             fy[iy, jx0 + t] -= ty[iy, t]
-    return cnt + _tally_total(zero, flag, iy, n)
+    return cnt
 
 
 @njit(inline="always", boundscheck=False)
 def _crushed_row(iy, k, jy, ix0, jx0, n, bond, ux, uy, code, c_table, s0_table, soft, oc, qe, want_energy, fx, fy,
                  escr, tx, ty, same_row):
-    """The crushed bonds of (row iy, offset k) (twin codes ``cd >= m``, :func:`_twins`): the force
-    of :func:`_crushed` on the stretch :func:`_pair_row` computed, bit for bit, with ``c`` of their
-    class ``cd - m``, added to both ends (``same_row``: into the scratch row ``tx, ty``), and their
-    energy to ``escr``.  A scalar pass, run only for the segments that hold crushed bonds."""
+    """The crushed bonds of (row iy, offset k) (twin codes, :func:`_twins`): the force of
+    :func:`_crushed` on the stretch :func:`_pair_row` computed, bit for bit, added to both ends
+    (``same_row``: into the scratch row ``tx, ty``), and their energy to ``escr``; returns their
+    number.  A scalar pass, run only for the segments with crushed (or broken) bonds."""
     twins = _twins(s0_table)
+    crushed = 0
     for t in range(n):
         cd = code[k, iy, ix0 + t]
         if cd < twins:
             continue
-        c = c_table[cd - twins]
+        crushed += 1
+        c = c_table[cd]
         s, g, dir_x, dir_y = _eval_bond(bond, c, oc, ux, uy, iy, ix0 + t, jy, jx0 + t)
         fac = _softening(s, soft, cd, k, iy, ix0 + t)
         cf, ce = _crushed(s, s0_table, cd, k, iy, ix0 + t)
@@ -544,6 +550,7 @@ def _crushed_row(iy, k, jy, ix0, jx0, n, bond, ux, uy, code, c_table, s0_table, 
             fy[jy, jx0 + t] -= g * dir_y
         if want_energy:
             escr[iy, ix0 + t] += qe * c * s * s * fac * ce
+    return crushed
 
 
 @njit(inline="always", boundscheck=False)
@@ -555,11 +562,12 @@ def _pair_break(iy, k, kk, bond, ux, uy, code, c_table, s0_table, soft, off_di, 
     ix0, jx0, n = _segment(k, off_di, ux.shape[1])
     oc = _offset_constants(k, xi_x, xi_y, xi_len, weight_volume)
     qe = _typed(oc[5], 0.5) * oc[2] * oc[5]
+    twins = _twins(s0_table)
     energy = 0.0
     for t in range(n):
         cd = code[k, iy, ix0 + t]
         s = _eval_bond(bond, c_table[cd], oc, ux, uy, iy, ix0 + t, jy, jx0 + t)[0]
-        if _breaks(s, s0_table, cd, k, iy, ix0 + t):
+        if _breaks(s, s0_table, cd, k, iy, ix0 + t) and cd < twins:  # crushed twins: _crushed_row
             energy += _break_energy(qe, c_table[cd], s, soft, cd, k, iy, ix0 + t)
             energy -= _fail(code, s0_table, s, qe * c_table[cd], cd, k, iy, ix0 + t, kk, jy, jx0 + t)
     return energy
@@ -663,10 +671,10 @@ def pair_forces(ux, uy, code, c_table, s0_table, soft, off_di, off_dj, xi_x, xi_
             sc_table[cd]`` (compressive failure, a compiled loop of its own);
             or ``(s0_table, sc_table, sr_table, plastic)`` (crushed bonds,
             :func:`_crushed`): every table then has ``2 n`` rows, the twin
-            ``cd + n`` of class ``cd`` the code of its crushed bonds, with
-            ``c_table = 0``, ``s0 = inf``, ``sc = -inf`` on the twins (the
-            vectorised loop leaves them out; :func:`_crushed_row` takes ``c``
-            of the class); ``plastic`` (K, NY, NX) float64, updated in place
+            ``cd + n`` of class ``cd`` the code of its crushed bonds, its rows
+            those of the class but ``s0 = sc = -inf`` (the vectorised loop
+            leaves them out, :func:`_crushed_row` does them); ``plastic``
+            (K, NY, NX) float64, updated in place
         soft: None (brittle bonds), or ``(a1, b1, a2, b2, work, stretch_max)``
             for softening bonds (:func:`_softening`; (C,) float64 tables and
             the (K, NY, NX) float64 largest stretch of each bond, updated in

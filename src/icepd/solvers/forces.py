@@ -89,18 +89,14 @@ class ForceField:
             self.sc_table = np.ascontiguousarray(bonds.compress_table, dtype=np.float64)
         #: (C,) stretch of a crushed bond's residual strength, None when bonds break in compression
         self.sr_table = None
-        #: the kernel's (c, s0, sc) tables with crushed bonds: zero force and no failure on the
-        #: twin codes in the vectorised loop (the kernel's crushed pass takes c of the class)
+        #: the kernel's (s0, sc) tables with crushed bonds: -inf on the twin codes, which the
+        #: vectorised loop so leaves to the kernel's crushed pass (bond_force._crushed_row)
         self._crush_tables = None
         if bonds.plastic is not None and breaking:
             self.sr_table = np.ascontiguousarray(bonds.residual_table, dtype=np.float64)
             n = bonds.classes
             twin = np.arange(len(self.c_table)) >= n
-            self._crush_tables = (
-                np.where(twin, 0.0, self.c_table),
-                np.where(twin, np.inf, self.s0_table),
-                np.where(twin, -np.inf, self.sc_table),
-            )
+            self._crush_tables = (np.where(twin, -np.inf, self.s0_table), np.where(twin, -np.inf, self.sc_table))
         self.di = np.ascontiguousarray(st.di, dtype=np.int64)
         self.dj = np.ascontiguousarray(st.dj, dtype=np.int64)
         self.xi_x = np.ascontiguousarray(st.di * lat.dx, dtype=np.float64)
@@ -193,7 +189,7 @@ class ForceField:
             sc = self.sc_table
         limits = s0 if sc is None else (s0, sc)  # the kernel's breaking rule (bond_force._breaks)
         if self._crush_tables is not None:  # crushed, not broken, in compression
-            c, s0, sc = self._crush_tables
+            s0, sc = self._crush_tables
             limits = (s0, sc, self.sr_table, self.model.bonds.plastic)
         return (
             u[0],
