@@ -14,7 +14,7 @@ shared machine the best one is the least disturbed):
 - ``crushed``: ``compressive_strength`` + ``crushed_strength``, the run's own kernel.
 
 Every variant starts each round from a copy of the state (codes, largest and plastic stretches),
-so what one variant breaks does not change the next one's work.  ``--against SRC`` (the ``src``
+so what one variant breaks does not change the next one's work.  ``--threads N`` times on N threads.  ``--against SRC`` (the ``src``
 folder of another checkout) also times that checkout's ``crushed`` kernel on the same saved
 state, in a subprocess per repeat alternating with this one's (each subprocess loads its kernels
 from numba's cache, compiled in a first untimed call), and compares the fields of one evaluation
@@ -139,9 +139,12 @@ def time_variant(field, saved, u, evals: int) -> float:
         return (time.perf_counter() - t0) / evals
 
 
-def measure(state: Path, variants, repeats: int, evals: int, dump: Path | None = None) -> dict:
-    """Best seconds per evaluation of each variant, alternating; ``dump``: save one crushed evaluation."""
+def measure(state: Path, variants, repeats: int, evals: int, dump: Path | None = None, threads: int = 0) -> dict:
+    """Best seconds per evaluation of each variant, alternating; ``dump``: save one crushed evaluation;
+    ``threads`` > 0: on that many threads (else the solver's choice)."""
     model, u, saved, ff = fields(state)
+    for f in ff.values():
+        f.threads = threads or f.threads
     for name in variants:  # compile (or load) and warm up
         time_variant(ff[name], saved, u, 2)
     best = {name: float("inf") for name in variants}
@@ -172,7 +175,12 @@ def crushed_share(state: Path) -> tuple[int, int]:
 
 def child(args) -> None:
     out = measure(
-        Path(args.state), args.variants.split(","), args.rounds, args.evals, Path(args.dump) if args.dump else None
+        Path(args.state),
+        args.variants.split(","),
+        args.rounds,
+        args.evals,
+        Path(args.dump) if args.dump else None,
+        args.threads,
     )
     print(json.dumps(out))
 
@@ -183,6 +191,7 @@ def main() -> None:
     p.add_argument("--repeats", type=int, default=5)
     p.add_argument("--rounds", type=int, default=10)
     p.add_argument("--evals", type=int, default=20)
+    p.add_argument("--threads", type=int, default=0, help="threads (default: the solver's choice, 2 here)")
     p.add_argument("--against", help="src folder of another checkout: time its crushed kernel too")
     p.add_argument("--state", help="saved state (.npz) to use or write")
     p.add_argument("--json", help="write the numbers here")
@@ -217,6 +226,8 @@ def main() -> None:
                 str(args.evals),
                 "--variants",
                 ",".join(variants),
+                "--threads",
+                str(args.threads),
             ]
             if r == 0:
                 cmd += ["--dump", str(tmp / f"{tree}.npz")]
@@ -244,7 +255,7 @@ def main() -> None:
         )
         info["same"] = same
     if args.json:
-        Path(args.json).write_text(json.dumps({"best_s": best, "crushed": crushed, "stored": intact, **info}, indent=1))
+        Path(args.json).write_text(json.dumps({**info, "best_s": best, "crushed": crushed, "stored": intact}, indent=1))
 
 
 if __name__ == "__main__":
