@@ -59,9 +59,9 @@ of arguments inside the parallel loop (so numba can mark arguments
 ``noalias``), branch-free selects for breaking, and the rare code update in a
 separate scalar pass run only for (row, offset) segments where a bond broke
 (recomputing the bitwise same stretch); likewise crushed bonds (twin codes,
-:func:`_twins`) in a scalar pass only for the segments that hold them, since
-their plastic stretch read in the vectorised loop cost it its vectorisation
-(docs/crushing.md).  No ``fastmath``: results agree with
+:func:`_twins`), "broken" in the vectorised loop and done in a scalar pass
+only for the segments that hold them: the crushed law's branches inside the
+loop cost it its vectorisation (docs/crushing.md, "Cost").  No ``fastmath``: results agree with
 :mod:`icepd.kernels.reference` to round-off.
 """
 
