@@ -57,16 +57,27 @@ TENSION = {
 }
 
 
-def tension_summary(n: int, displacement: float = 1.0e-5, **changes) -> dict:
-    """Run TENSION at n x n nodes (the pin at the bottom row's centre), the top pulled to
-    ``displacement`` (m), with dotted-key ``changes`` (as :func:`make_case`); returns the run's summary."""
-    import icepd
-
+def tension_case(n: int, displacement: float = 1.0e-5, grip: str = "layers", **changes):
+    """TENSION at n x n nodes (the pin at the bottom row's centre), the top pulled to ``displacement``
+    (m), with dotted-key ``changes`` (as :func:`make_case`).  ``grip``: ``"layers"``, the held and
+    pulled virtual layers (glued grips); ``"roller"``, ``layers = false``: the bottom and top real
+    rows held and pulled in y only, free to contract (docs/softening.md)."""
     data = copy.deepcopy(TENSION)
     data["grid"] = {"nx": n, "ny": n}
     data["bc"][1]["at"] = [0.005, 0.5 * 0.010 / n]
     data["bc"][2]["value"] = displacement
-    return icepd.run(make_case(data, **changes), figures=False).summary
+    if grip == "roller":
+        data["bc"][0]["layers"] = data["bc"][2]["layers"] = False
+    elif grip != "layers":
+        raise ValueError(f"grip must be 'layers' or 'roller', got {grip!r}")
+    return make_case(data, **changes)
+
+
+def tension_summary(n: int, displacement: float = 1.0e-5, grip: str = "layers", **changes) -> dict:
+    """Run :func:`tension_case` to failure; returns the run's summary."""
+    import icepd
+
+    return icepd.run(tension_case(n, displacement, grip, **changes), figures=False).summary
 
 
 def make_case(base: dict, **changes):

@@ -139,6 +139,13 @@ class FractureObserver:
                 if c.edge is None and c.type in ("fixed", "velocity", "displacement")
             }
         )
+        for c in model.loads.conditions:  # an edge's outermost real row (layers = false): by the edge's name
+            if (
+                c.edge is not None
+                and c.type in ("fixed", "velocity", "displacement")
+                and c.edge not in model.loads.reaction_edges
+            ):
+                self.layer_masks[c.edge] = self.layer_masks.get(c.edge, False) | c.mask
         self.volume = lat.volume
         self._bonds_key, self._bonds_part = None, {}  # the bond measures and the broken count they are for
 

@@ -188,6 +188,7 @@ def _check_consistency(case: Case) -> None:
     for i, bc in enumerate(case.bc):
         _check_bc(bc, f"bc.{i}", s.kind)
     _check_bc_names(case.bc)
+    _check_edge_layers(case.bc)
     edges = [
         (bc.edge, c)
         for bc in case.bc
@@ -319,6 +320,12 @@ def _check_bc(bc: BCSpec, where: str, solver_kind: str) -> None:
             f"{where}.type: 'displacement' is not supported by solver.kind = 'dynamic'; "
             "use type = 'velocity' (with a ramp) to move nodes in a dynamic run"
         )
+    if bc.layers is not None and (bc.type not in ("fixed", "velocity", "displacement") or bc.edge is None):
+        raise CaseError(
+            f"{where}.layers: only for type = 'fixed', 'velocity' or 'displacement' on an edge "
+            f"(true: the virtual layers outside it, false: its outermost real row), not for "
+            f"type = '{bc.type}'" + (" on a region" if bc.region is not None else "")
+        )
     if bc.no_fail is not None and bc.type == "pin":
         raise CaseError(f"{where}.no_fail: not for type = 'pin'")
     if bc.name is not None and not bc.name.strip():
@@ -333,6 +340,23 @@ def _check_bc(bc: BCSpec, where: str, solver_kind: str) -> None:
             raise CaseError(f"{where}.ramp: only for type = 'velocity' (got type = '{bc.type}')")
         if not (math.isfinite(bc.ramp) and bc.ramp >= 0):
             raise CaseError(f"{where}.ramp: must be a finite time >= 0 (s), got {bc.ramp!r}")
+
+
+def _check_edge_layers(bcs) -> None:
+    """The kinematic conditions on one edge all act on its virtual layers or all on its outermost real
+    row (``layers``): an edge has layers or not."""
+    first: dict[str, tuple[int, bool]] = {}
+    for i, bc in enumerate(bcs):
+        if bc.type not in ("fixed", "velocity", "displacement") or bc.edge is None:
+            continue
+        on = bc.layers is not False
+        j, other = first.setdefault(bc.edge, (i, on))
+        if other != on:
+            raise CaseError(
+                f"bc.{i}.layers: {str(on).lower()} here but {str(other).lower()} for bc.{j} on the same "
+                f"{bc.edge} edge; the conditions on one edge act all on its virtual layers (true, the "
+                "default) or all on its outermost real row (false)"
+            )
 
 
 def _check_bc_names(bcs) -> None:

@@ -5,7 +5,8 @@ before any model is built.  The node positions follow from the case alone:
 real nodes at ``((i + 1/2) dx, (j + 1/2) dx)``, less those strictly inside
 a cut-out (the rule of :attr:`icepd.model.lattice.Lattice.real`), and
 ``grid.virtual_layers`` layers of virtual nodes outside every edge that a
-fixed, velocity or displacement condition acts on (:func:`edge_layers`).
+fixed, velocity or displacement condition acts on (:func:`edge_layers`; not
+for one with ``layers = false``, which acts on the edge's outermost real row).
 
 Each real node owns its **cell**, the square of side dx centred on it; the
 plate is the union of the real nodes' cells.  What is checked, and why:
@@ -60,12 +61,19 @@ EDGE_NAMES = ("left", "right", "bottom", "top")
 _MAX_WINDOW = 1024
 
 
+def on_layers(bc) -> bool:
+    """True when the condition ``bc`` (a :class:`~icepd.case.schema.BCSpec`) acts on virtual layers:
+    a fixed, velocity or displacement condition on an edge, unless it says ``layers = false`` (then
+    it acts on the edge's outermost real row, a roller grip)."""
+    return bc.type in KINEMATIC and bc.edge is not None and bc.layers is not False
+
+
 def edge_layers(case: Case) -> dict:
     """Virtual layers per edge: ``grid.virtual_layers`` outside every edge with a
-    fixed, velocity or displacement condition, none elsewhere."""
+    fixed, velocity or displacement condition on layers (:func:`on_layers`), none elsewhere."""
     layers = dict.fromkeys(EDGE_NAMES, 0)
     for bc in case.bc:
-        if bc.type in KINEMATIC and bc.edge is not None:
+        if on_layers(bc):
             layers[bc.edge] = case.grid.virtual_layers
     return layers
 
@@ -216,7 +224,7 @@ class PlateNodes:
 
     def _layer_owner(self, edge: str) -> int:
         """Index of the first ``[[bc]]`` that gives ``edge`` its virtual layers."""
-        return next(i for i, bc in enumerate(self.case.bc) if bc.edge == edge and bc.type in KINEMATIC)
+        return next(i for i, bc in enumerate(self.case.bc) if bc.edge == edge and on_layers(bc))
 
 
 def check_geometry(case: Case) -> None:

@@ -356,6 +356,13 @@ class BCSpec:
         "true for velocity and displacement, false otherwise",
     )
     name: str | None = _spec(None, kind=str, doc="label in histories and reports (default 'bc.I')")
+    layers: bool | None = _spec(
+        None,
+        kind=bool,
+        doc="fixed/velocity/displacement on an edge: true (default) acts on virtual layers outside the "
+        "edge; false on the edge's outermost real row, with no layers outside it: a roller grip, its row "
+        "free to contract across the load (the layers' bonds restrain it; docs/softening.md)",
+    )
     ramp: float | None = _spec(
         None,
         kind=NUM,

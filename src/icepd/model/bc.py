@@ -7,6 +7,12 @@ selects the existing real nodes inside (a closed set, :mod:`icepd.core.geometry`
 
 - ``fixed`` holds the chosen displacement components at zero: on an edge the
   virtual layers outside it, on a region its nodes.
+- ``layers = false`` on a fixed, velocity or displacement condition on an
+  edge: it acts on the edge's outermost real row instead, and the edge gets
+  no virtual layers.  Held in the load component only, that row is a roller
+  grip: it contracts freely across the load, where the layers' bonds (held
+  rows of material) restrain the Poisson contraction of the rows next to
+  them and concentrate the stress at the grip's corners (docs/softening.md).
 - ``velocity`` moves a component with a prescribed velocity from t = 0, or
   speeds it up linearly from rest over ``ramp`` seconds (virtual layers of
   an edge, or a region's nodes).
@@ -35,7 +41,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from icepd.case import Case, CaseError
-from icepd.case.geometry_checks import KINEMATIC, edge_layers  # KINEMATIC: prescribe a component (one per node)
+from icepd.case.geometry_checks import KINEMATIC, edge_layers, on_layers  # KINEMATIC: prescribe a component
 from icepd.core import geometry
 from icepd.model.lattice import Lattice
 
@@ -53,7 +59,8 @@ class ConditionNodes:
         type: its ``type`` (fixed, velocity, displacement, traction, force, pin)
         mask: (NY, NX) bool, the nodes it acts on: the virtual layers of an
             edge (fixed, velocity, displacement), the outermost real row of an
-            edge (traction, force), a region's nodes, or the pinned node
+            edge (traction, force, and the kinematic ones with ``layers = false``),
+            a region's nodes, or the pinned node
         components: the components it prescribes or loads, e.g. ``("y",)``
         value: velocity (m/s), displacement (m), traction (Pa) or total force
             (N); None for fixed and pin
@@ -153,7 +160,7 @@ def condition_mask(lattice: Lattice, bc) -> np.ndarray:
         return mask
     if bc.region is not None:
         return region_nodes(lattice, bc.region)
-    if bc.type in KINEMATIC:
+    if on_layers(bc):
         return lattice.layer_mask(bc.edge)
     return lattice.edge_row(bc.edge)
 
@@ -203,7 +210,7 @@ def build_loads(case: Case, lattice: Lattice) -> Loads:
             body[a][mask] += bc.value / (np.count_nonzero(mask) * lattice.volume)
         if bc.type != "pin" and (bc.no_fail if bc.no_fail is not None else bc.type in NO_FAIL_BY_DEFAULT):
             no_fail |= mask
-        if bc.type in KINEMATIC and bc.edge is not None:
+        if on_layers(bc):
             edges.append(bc.edge)
         conditions.append(
             ConditionNodes(
