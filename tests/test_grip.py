@@ -164,3 +164,30 @@ def test_roller_tension_strength_at_half_and_a_quarter_of_the_horizon():
     assert strengths == pytest.approx([0.99047, 0.98363], abs=5e-4)
     assert all(abs(s - 1.0) < 0.05 for s in strengths)
     assert max(strengths + [1.00277]) / min(strengths + [1.00277]) < 1.02
+
+
+def test_dynamic_runs_drive_the_real_rows():
+    """A dynamic run (conftest's PULLED plate, 30 x 30) pulled apart by its left and right real
+    columns at -/+0.5 m/s (``layers = false``): no virtual layers, the columns move at exactly their
+    velocity (u_x = v t), the history reports their reactions by edge name (the force the plate exerts on them,
+    as for layers), and the energy balance
+    holds (measured error 1.56e-5)."""
+    from conftest import PULLED
+
+    data = copy.deepcopy(PULLED)
+    data["bc"] = [
+        {"type": "velocity", "edge": "left", "component": "x", "value": -0.5, "layers": False},
+        {"type": "velocity", "edge": "right", "component": "x", "value": 0.5, "layers": False},
+    ]
+    case = make_case(data, **{"solver.steps": 200})
+    from icepd.driver.runner import run
+
+    res = run(case)
+    assert res.model.lattice.shape == (30, 30) and np.all(res.region == 0)
+    t = case.solver.steps * case.solver.dt
+    right = res.x[:, 0] == res.x[:, 0].max()
+    assert res.u[right, 0] == pytest.approx(0.5 * t, rel=1e-12)
+    assert {"reaction_left_x", "reaction_right_x"} <= set(res.history)
+    # the force the plate exerts on each pulled column (the layers' sign): inwards
+    assert res.history["reaction_right_x"][-1] < 0 < res.history["reaction_left_x"][-1]
+    assert res.summary["energy_balance_error"] < 1e-4
