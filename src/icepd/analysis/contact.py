@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from icepd.analysis.vibration import vibration_measures
 from icepd.model.contact import ContactSetup
 
 
@@ -21,7 +22,10 @@ def contact_measures(setup: ContactSetup, history: dict, dt: float, history_ever
     every step (0 if none); ``first_contact_time`` (s).  A compliant
     structure adds ``structure_frequency`` (f_n, Hz), ``structure_peak_displacement``
     (the largest |q| of any step, m) and ``structure_rms_displacement`` (the
-    time-average rms of q over the run's history samples, m).  The first
+    time-average rms of q over the run's history samples, m) and, when the ice or the body
+    moves, the response of :func:`icepd.analysis.vibration.vibration_measures` over the settled
+    second half of the record as ``structure_<key>`` (amplitude, velocity ratio to the ice speed
+    ``ContactSetup.ice_speed``, load frequency over f_n, regime, ...).  The first
     indenter's measures are also top-level keys.
     """
     if not setup.indenters:
@@ -72,6 +76,17 @@ def contact_measures(setup: ContactSetup, history: dict, dt: float, history_ever
                 structure_peak_displacement=float(history[key + "structure_peak_displacement"][-1]),
                 structure_rms_displacement=float(np.sqrt(np.trapezoid(q * q, t) / span)) if span > 0 else abs(q[0]),
             )
+            if span > 0 and setup.ice_speed > 0:
+                response = vibration_measures(
+                    t,
+                    load,
+                    q,
+                    np.asarray(history[key + "structure_velocity"], dtype=float),
+                    ind.structure.frequency,
+                    ind.structure.stiffness,
+                    setup.ice_speed,
+                )
+                rec.update({f"structure_{k}": v for k, v in response.items()})
         per.append(rec)
     out = {
         k: per[0][k]

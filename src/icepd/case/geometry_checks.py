@@ -83,6 +83,15 @@ def approach_speed(case: Case) -> float:
     return v_ind + v_ice + v_edge
 
 
+def ice_speed(case: Case) -> float:
+    """v (m/s): the speed of the ice a structure stands in -- the driven sheet's far-field speed,
+    else that of ``solver.initial_velocity``, or the largest edge speed if that is larger."""
+    iv = case.solver.initial_velocity if case.sheet is None else case.sheet.speed
+    v_ice = float(np.hypot(*iv)) if iv is not None else 0.0
+    v_edge = max((abs(bc.value) for bc in case.bc if bc.type == "velocity" and bc.value is not None), default=0.0)
+    return max(v_ice, v_edge)
+
+
 def _fmt(point) -> str:
     return "[" + ", ".join(f"{float(a):.6g}" for a in point) + "]"
 

@@ -38,7 +38,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from icepd.case import Case, CaseError
-from icepd.case.geometry_checks import approach_speed  # the case checks use it too (an indenter's reach)
+from icepd.case.geometry_checks import approach_speed, ice_speed  # the case checks use it too (an indenter's reach)
 from icepd.model.rigid import Indenter, indenters_of
 
 #: default contact distance in grid spacings
@@ -64,6 +64,8 @@ class ContactSetup:
         mu: Coulomb friction coefficient
         bond_stiffness: K = max_i sum_j V_j c_ij / |xi_ij| (N/m^4)
         approach_speed: v_a (m/s), see module docstring
+        ice_speed: the ice's own speed v (m/s; :func:`icepd.case.geometry_checks.ice_speed`), what a
+            compliant structure's response is measured against
         active: (NY, NX) uint8, 1 on the real nodes
         x_first, y_first, dx: coordinates of grid column/row 0 and the spacing (m)
         volume: node volume (m^3); thickness: plate thickness h (m); density: rho (kg/m^3)
@@ -83,6 +85,7 @@ class ContactSetup:
     volume: float
     thickness: float
     density: float
+    ice_speed: float = 0.0
     self_contact: bool = False
     self_distance: float = 0.0
     lattice: object = None  # for ice-ice contact: the lattice and the (live) bond set
@@ -181,6 +184,7 @@ def build_contact(case: Case, lattice, bond_time_step: float, density: float, bo
         mu=float(spec.mu) if spec is not None else 0.0,
         bond_stiffness=bond_k,
         approach_speed=v_a,
+        ice_speed=ice_speed(case),
         active=np.ascontiguousarray(real, dtype=np.uint8),
         x_first=float(x[0, 0]),
         y_first=float(y[0, 0]),

@@ -69,6 +69,17 @@ MEASURES = (
     "mean_pressure",
     "dominant_frequency",
     "max_penetration",
+    # a compliant structure's response (analysis/vibration.py)
+    "structure_frequency",
+    "structure_ice_speed",
+    "structure_amplitude",
+    "structure_velocity_ratio",
+    "structure_speed_ratio",
+    "structure_load_frequency",
+    "structure_load_frequency_ratio",
+    "structure_response_frequency",
+    "structure_dynamic_amplification",
+    "structure_regime",
     # quasi-static strength tests (docs/strength.md)
     "strength",
     "displacement_at_peak",
@@ -109,6 +120,9 @@ class SweepSpec:
 
 
 def _fmt(v) -> str:
+    """A value as part of a run's folder name: lists as their items joined by ``_``."""
+    if isinstance(v, (list, tuple)):
+        return "_".join(_fmt(x) for x in v)
     return str(v).replace("/", "-").replace(" ", "")
 
 
@@ -298,6 +312,11 @@ def run_sweep(
         from icepd.figures.contact import sweep_pressure_plot
 
         report["pressure_width"] = str(sweep_pressure_plot(rows, out / "pressure_width.png"))
+    if any(r.get("structure_amplitude") is not None for r in rows):  # a structure's response against v
+        from icepd.figures.vibration import regime_map_plot
+
+        if (path := regime_map_plot(rows, out / "regime_map.png")) is not None:
+            report["regime_map"] = str(path)
     if "grains.mean_size" in spec.parameters and any(r.get("strength") is not None for r in rows):
         from icepd.figures.strength import sweep_strength_plot  # strength against d^-1/2
 
