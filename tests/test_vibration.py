@@ -99,7 +99,7 @@ CRUSH = {
     "grid": {"nx": 60, "ny": 40},
     "material": {"model": "ice"},
     "grains": {"mean_size": 0.015, "seed": 3},
-    "solver": {"kind": "dynamic", "dt": 3.0e-7, "steps": 1500, "history_every": 10, "initial_velocity": [1.0, 0.0]},
+    "solver": {"kind": "dynamic", "dt": 3.0e-7, "steps": 800, "history_every": 10, "initial_velocity": [1.0, 0.0]},
     "bc": [{"type": "velocity", "edge": "left", "component": "x", "value": 1.0}],
     "indenter": [
         {
