@@ -157,3 +157,13 @@ def test_regime_map_draws_the_rows(tmp_path):
 def test_list_values_name_sweep_runs_without_brackets():
     assert _fmt([0.5, -0.05]) == "0.5_-0.05"
     assert _fmt(0.25) == "0.25"
+
+
+def test_contact_ringing_far_above_f_n_is_not_the_load_frequency():
+    """A 100 kHz ripple (a node ringing on the penalty) ten times the size of a 300 Hz load
+    oscillation: the load frequency is the 300 Hz one, the ripple lies beyond 5 f_n."""
+    load = 2e3 + 50 * np.sin(2 * math.pi * 300 * T) + 500 * np.sin(2 * math.pi * 1e5 * T)
+    q = -load / K
+    m = vibration_measures(T, load, q, np.gradient(q, T), F_N, K, V)
+    assert m["load_frequency"] == pytest.approx(300, rel=0.02)
+    assert spectral_peak(load, 2e-6) == pytest.approx(1e5, rel=0.01)

@@ -30,12 +30,19 @@ LOCK_IN_FREQUENCY = 0.15
 LOCK_IN_VELOCITY = 0.5
 #: intermittent crushing: the structure's largest speed towards the ice at least this many times v
 INTERMITTENT_SPEED = 1.5
+#: the load's dominant frequency is sought up to this many times f_n: above it the load's
+#: spectrum is the contact's node-scale ringing (up to the history's Nyquist frequency, some
+#: 100 kHz), which a structure of frequency f_n does not follow
+BAND = 5.0
 
 
-def spectral_peak(signal: np.ndarray, spacing: float, min_cycles: float = 3.0) -> float | None:
+def spectral_peak(
+    signal: np.ndarray, spacing: float, min_cycles: float = 3.0, max_frequency: float = np.inf
+) -> float | None:
     """Frequency (Hz) of the largest peak of the amplitude spectrum of ``signal`` (sampled every
     ``spacing`` s; its linear trend removed) among the frequencies of at least ``min_cycles``
-    cycles over the record; None with fewer than 16 samples or no such frequency."""
+    cycles over the record and at most ``max_frequency`` (Hz); None with fewer than 16 samples
+    or no such frequency."""
     signal = np.asarray(signal, dtype=float)
     n = len(signal)
     if n < 16:
@@ -44,7 +51,7 @@ def spectral_peak(signal: np.ndarray, spacing: float, min_cycles: float = 3.0) -
     detrended = signal - np.polyval(np.polyfit(k, signal, 1), k)
     amp = np.abs(np.fft.rfft(detrended))
     freq = np.fft.rfftfreq(n, d=spacing)
-    usable = freq >= min_cycles / (n * spacing)
+    usable = (freq >= min_cycles / (n * spacing)) & (freq <= max_frequency)
     if not usable.any():
         return None
     return float(freq[usable][int(np.argmax(amp[usable]))])
@@ -77,7 +84,7 @@ def vibration_measures(
     sqrt(2) x the rms of q' over v (a sine's velocity amplitude over the ice speed; lock-in:
     about 1), ``speed_ratio`` = the largest speed towards the ice (q' > 0) over v,
     ``load_frequency`` and ``response_frequency`` (Hz, :func:`spectral_peak` of the load and of
-    q), ``load_frequency_ratio`` = load frequency / f_n, and ``regime``
+    q up to ``BAND`` f_n), ``load_frequency_ratio`` = load frequency / f_n, and ``regime``
     (:func:`vibration_regime`).
     """
     t = np.asarray(time, dtype=float)
@@ -93,7 +100,8 @@ def vibration_measures(
     mean_load = float(f.mean()) if len(f) else 0.0
     amplitude = float(np.sqrt(2.0) * q.std()) if len(q) else 0.0
     static = mean_load / stiffness
-    load_freq = spectral_peak(f, spacing) if spacing > 0 else None
+    band = BAND * natural_frequency
+    load_freq = spectral_peak(f, spacing, max_frequency=band) if spacing > 0 else None
     out = {
         "ice_speed": float(ice_speed),
         "window": float(start),
@@ -104,7 +112,7 @@ def vibration_measures(
         "velocity_ratio": float(np.sqrt(2.0) * dq.std()) / ice_speed if len(dq) else 0.0,
         "speed_ratio": float(max(0.0, dq.max())) / ice_speed if len(dq) else 0.0,
         "load_frequency": load_freq,
-        "response_frequency": spectral_peak(q, spacing) if spacing > 0 else None,
+        "response_frequency": spectral_peak(q, spacing, max_frequency=band) if spacing > 0 else None,
         "load_frequency_ratio": load_freq / natural_frequency if load_freq is not None else None,
     }
     out["regime"] = vibration_regime(out)

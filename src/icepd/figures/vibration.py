@@ -18,7 +18,7 @@ def regime_map_plot(rows: list[dict], path: Path) -> Path | None:
     frequency over f_n (the lock-in band shaded); the mean global pressure (MPa).  ``rows``:
     sweep rows with the ``structure_*`` entries of :func:`icepd.analysis.contact.contact_measures`.
     None when fewer than two rows have them."""
-    from icepd.analysis.vibration import LOCK_IN_FREQUENCY
+    from icepd.analysis.vibration import LOCK_IN_FREQUENCY, LOCK_IN_VELOCITY
 
     done = sorted(
         (r for r in rows if r.get("structure_ice_speed") and r.get("structure_amplitude") is not None),
@@ -48,10 +48,18 @@ def regime_map_plot(rows: list[dict], path: Path) -> Path | None:
     ax[1].axhspan(1 - LOCK_IN_FREQUENCY, 1 + LOCK_IN_FREQUENCY, color="tab:red", alpha=0.12)
     ax[1].axhline(1.0, color="tab:red", lw=0.6)
     ax[0].set(xscale="log", xlabel="ice speed v (m/s)", ylabel="structure amplitude (mm), solid", title="response")
-    twin.set_ylabel("velocity amplitude / v, dotted")
+    twin.axhline(LOCK_IN_VELOCITY, color="tab:red", ls=":", lw=0.6)
+    twin.set_ylabel(f"velocity amplitude / v, dotted (lock-in from {LOCK_IN_VELOCITY:g})")
+    for a in (ax[0], twin, ax[2]):
+        a.set_ylim(bottom=0)
     ax[1].set(xscale="log", xlabel="ice speed v (m/s)", ylabel="load frequency / f_n", title="load frequency")
     ax[1].legend(fontsize=8)
-    ax[2].set(xscale="log", xlabel="ice speed v (m/s)", ylabel="mean global pressure (MPa)", title="load level")
+    ax[2].set(
+        xscale="log",
+        xlabel="ice speed v (m/s)",
+        ylabel="mean global pressure after first contact (MPa)",
+        title="load level",
+    )
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
