@@ -25,11 +25,17 @@ from icepd.driver.runner import run
 from icepd.kernels.bond_state import damage
 
 WIDTH = 0.05  # m, both structures
+
+
+def ice_overrides(case: str = "crushing_face") -> list[str]:
+    """The crushing ice of a shipped case as overrides: its ``[material]`` table (softening bonds,
+    f_t = 1 MPa, Gc = 1 J/m^2, f_c = 10 MPa) without ``crushed_strength``, which the variants set."""
+    material = read_case_dict(resolve(case, "case"))["material"]
+    return [f"material.{k}={v!r}" for k, v in material.items() if k not in ("model", "crushed_strength")]
+
+
 ICE = [
-    "material.bond_law=trilinear",
-    "material.tensile_strength=1e6",
-    "material.Gc=1.0",
-    "material.compressive_strength=10e6",
+    *ice_overrides(),
     "solver.history_every=5",
     "solver.snapshot_every=0",
     "output.figures=false",

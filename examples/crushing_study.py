@@ -31,17 +31,10 @@ from icepd.case.shipped import resolve
 from icepd.driver.runner import run
 from icepd.kernels.bond_state import damage
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from crushing_sheet import ICE  # noqa: E402  (the ice of cases/crushing_face.toml, one source)
+
 THICKNESS = 0.03  # m, the case's plate thickness
-ICE = [
-    "material.bond_law=trilinear",
-    "material.tensile_strength=1e6",
-    "material.Gc=1.0",
-    "material.compressive_strength=10e6",
-    "solver.history_every=5",
-    "solver.snapshot_every=0",
-    "output.figures=false",
-    "output.vtu=false",
-]
 #: (label, width m, speed m/s, run ms, grid refinement, residual strength f_r Pa)
 RUNS = [
     ("speed", 0.05, 0.25, 10.0, 1, 2e6),
