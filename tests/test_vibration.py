@@ -14,6 +14,7 @@ from icepd.case import case_from_dict
 from icepd.driver.runner import run
 from icepd.figures.vibration import regime_map_plot
 from icepd.studies.sweep import _fmt
+from test_structure import CRUSH as CRUSH_1500
 
 F_N = 500.0  # Hz
 K = 9.87e6  # N/m
@@ -93,25 +94,8 @@ def test_bad_input_is_refused(f_n, k, v):
         vibration_measures(T, T, T, T, f_n, k, v)
 
 
-# the shipped compliant_indenter case, shorter: ice at 1 m/s against a 30 mm pier on a 500 Hz spring
-CRUSH = {
-    "plate": {"lx": 0.12, "ly": 0.08, "thickness": 0.03},
-    "grid": {"nx": 60, "ny": 40},
-    "material": {"model": "ice"},
-    "grains": {"mean_size": 0.015, "seed": 3},
-    "solver": {"kind": "dynamic", "dt": 3.0e-7, "steps": 800, "history_every": 10, "initial_velocity": [1.0, 0.0]},
-    "bc": [{"type": "velocity", "edge": "left", "component": "x", "value": 1.0}],
-    "indenter": [
-        {
-            "shape": "circle",
-            "center": [0.135, 0.04],
-            "radius": 0.015,
-            "structure_mass": 1.0,
-            "structure_frequency": 500.0,
-            "structure_damping": 0.02,
-        }
-    ],
-}
+# the shipped compliant_indenter case, shorter (test_structure's), 800 steps
+CRUSH = {**CRUSH_1500, "solver": {**CRUSH_1500["solver"], "steps": 800}}
 
 
 def test_a_compliant_run_reports_its_response():

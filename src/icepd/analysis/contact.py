@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from icepd.analysis.vibration import vibration_measures
+from icepd.analysis.vibration import spectral_peak, vibration_measures
 from icepd.model.contact import ContactSetup
 
 
@@ -121,19 +121,8 @@ def crushing_frequency(load: np.ndarray, spacing: float, min_cycles: float = 4.0
     """Frequency (Hz) of the largest peak of the amplitude spectrum of a load history ``load``
     (N) sampled every ``spacing`` s, its linear trend removed, among the frequencies of at
     least ``min_cycles`` cycles over the record (the lowest bins only say how long it was);
-    None with fewer than 16 samples."""
-    load = np.asarray(load, dtype=float)
-    n = len(load)
-    if n < 16:
-        return None
-    t = np.arange(n)
-    detrended = load - np.polyval(np.polyfit(t, load, 1), t)
-    amp = np.abs(np.fft.rfft(detrended))
-    freq = np.fft.rfftfreq(n, d=spacing)
-    usable = freq >= min_cycles / (n * spacing)
-    if not usable.any():
-        return None
-    return float(freq[usable][int(np.argmax(amp[usable]))])
+    None with fewer than 16 samples (:func:`icepd.analysis.vibration.spectral_peak`)."""
+    return spectral_peak(load, spacing, min_cycles=min_cycles)
 
 
 def load_drops(load: np.ndarray, fraction: float = 0.25) -> int:
